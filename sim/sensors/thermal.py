@@ -1,0 +1,147 @@
+"""The thermal camera: a 32 × 24 thermopile array in kelvin, looking straight ahead.
+
+Heat sources are visible victims (a large human-temperature region), buried victims (a small
+one: most of the body is under rubble), and hot objects (pipes, embers: far above the human
+range). Decoys are as cold as the room. Each source is a warm rectangle at its cell; its image
+shrinks with distance because the camera sees angles, and a pixel only partly covered by a
+source mixes its temperature with the background, as a real thermopile pixel does.
+Non-climbable rubble between the camera and a source hides it (line of sight).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.geometry import Pose
+from sim.scene import CellKind, Scene
+
+__all__ = ["THERMAL_SHAPE", "ThermalParameters", "ThermalSensor"]
+
+THERMAL_SHAPE = (24, 32)
+"""Rows × columns of a thermal frame."""
+
+
+@dataclass(frozen=True, slots=True)
+class ThermalParameters:
+    """The camera and its sources. Temperatures in kelvin, sizes in metres (ours, unless
+    noted: the paper says only that a human heat signature is detected)."""
+
+    fov_deg: float = 55.0
+    camera_height_m: float = 0.35
+    max_range_cells: float = 8.0
+    ambient_k: float = 293.0
+    floor_gradient_k: float = 0.6
+    noise_k: float = 0.15
+    human_k: float = 307.0
+    hot_k: float = 360.0
+    victim_size: tuple[float, float] = (0.60, 0.30)
+    buried_size: tuple[float, float] = (0.15, 0.12)
+    hot_size: tuple[float, float] = (0.30, 0.20)
+
+
+def _coverage(edges: np.ndarray, low: float, high: float) -> np.ndarray:
+    """Fraction of each pixel interval ``[edges[i], edges[i+1]]`` inside ``[low, high]``."""
+    lo = np.maximum(edges[:-1], low)
+    hi = np.minimum(edges[1:], high)
+    return np.clip(hi - lo, 0.0, None) / (edges[1:] - edges[:-1])
+
+
+class ThermalSensor:
+    """Thermal frames from the robot's pose, with seeded pixel noise."""
+
+    def __init__(self, scene: Scene, *, params: ThermalParameters | None = None) -> None:
+        self.scene = scene
+        self.params = p = params or ThermalParameters()
+        rows, cols = THERMAL_SHAPE
+        half_h = math.radians(p.fov_deg) / 2
+        half_v = math.atan(math.tan(half_h) * rows / cols)
+        # Angle edges of the pixels: columns left → right, rows top → bottom.
+        self._col_edges = np.linspace(half_h, -half_h, cols + 1)[::-1]
+        self._row_edges = np.linspace(half_v, -half_v, rows + 1)[::-1]
+        self._half_h = half_h
+        # The background: the floor (lower rows) slightly cooler than the air above.
+        frac = (np.arange(rows) + 0.5) / rows
+        self._background = np.repeat(
+            (p.ambient_k + p.floor_gradient_k * (0.5 - frac))[:, None], cols, axis=1
+        ).astype(np.float32)
+        sizes = {
+            CellKind.VICTIM: (p.victim_size, p.human_k),
+            CellKind.BURIED_VICTIM: (p.buried_size, p.human_k),
+            CellKind.HOT: (p.hot_size, p.hot_k),
+        }
+        cells = [
+            (x, y, *sizes[scene.kind(x, y)])
+            for y in range(scene.height)
+            for x in range(scene.width)
+            if scene.kind(x, y) in sizes
+        ]
+        self._sources = cells
+        self._src_xy = np.array([(c[0], c[1]) for c in cells], dtype=float).reshape(-1, 2)
+        self._rubble = scene.grid == CellKind.RUBBLE
+        self._sight: dict[tuple[int, int, int], bool] = {}
+
+    def _blocked(self, x0: float, y0: float, x1: float, y1: float, skip: tuple[int, int]) -> bool:
+        """Whether non-climbable rubble lies on the segment between two cell-centre points."""
+        n = max(2, int(math.hypot(x1 - x0, y1 - y0) * 8))
+        t = np.linspace(0.0, 1.0, n)[1:-1]
+        cx = np.floor(x0 + (x1 - x0) * t).astype(np.intp)
+        cy = np.floor(y0 + (y1 - y0) * t).astype(np.intp)
+        inside = (cx >= 0) & (cx < self.scene.width) & (cy >= 0) & (cy < self.scene.height)
+        if not inside.all():
+            return True
+        keep = ~((cx == skip[0]) & (cy == skip[1]))
+        return bool(self._rubble[cy[keep], cx[keep]].any())
+
+    def clean(self, pose: Pose) -> np.ndarray:
+        """The noise-free frame in kelvin (float32) seen from ``pose``."""
+        p = self.params
+        frame = self._background.copy()
+        if not self._sources:
+            return frame
+        fx, fy = pose.heading.dx, pose.heading.dy
+        rel = self._src_xy - (pose.x, pose.y)
+        forward = rel[:, 0] * fx + rel[:, 1] * fy  # cells
+        left = rel[:, 0] * fy - rel[:, 1] * fx  # cells (left of forward, y grows south)
+        distance = np.hypot(forward, left)
+        bearing = np.arctan2(left, forward)  # + = to the left
+        candidates = np.nonzero(
+            (forward > 0)
+            & (distance <= p.max_range_cells)
+            & (np.abs(bearing) < self._half_h + math.radians(25))
+        )[0]
+        cell = self.scene.cell_m
+        # Far sources first so that nearer ones paint over them.
+        for i in candidates[np.argsort(-distance[candidates])]:
+            sx, sy, (width, height), temp = self._sources[i]
+            key = (pose.x, pose.y, int(i))
+            blocked = self._sight.get(key)
+            if blocked is None:
+                blocked = self._blocked(pose.x + 0.5, pose.y + 0.5, sx + 0.5, sy + 0.5, (sx, sy))
+                self._sight[key] = blocked
+            if blocked:
+                continue
+            # The source's front surface is 0.2 m nearer than its cell centre.
+            d = max(distance[i] * cell - 0.2, 0.2)
+            centre = -bearing[i]  # image columns grow to the right
+            half = math.atan(width / 2 / d)
+            cols = _coverage(self._col_edges, centre - half, centre + half)
+            # Rows grow downwards: the source spans floor (0 m) to `height`.
+            top = -math.atan((height - p.camera_height_m) / d)
+            bottom = -math.atan((0.0 - p.camera_height_m) / d)
+            rows = _coverage(self._row_edges, top, bottom)
+            cover = np.outer(rows, cols).astype(np.float32)
+            frame += cover * (np.float32(temp) - frame)
+        return frame
+
+    def read(self, pose: Pose, rng: np.random.Generator | None) -> np.ndarray:
+        """A frame from ``pose`` with seeded noise (none when ``rng`` is ``None``)."""
+        frame = self.clean(pose)
+        if rng is None or self.params.noise_k == 0:
+            return frame
+        frame += rng.standard_normal(frame.shape, dtype=np.float32) * np.float32(
+            self.params.noise_k
+        )
+        return frame
