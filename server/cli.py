@@ -22,8 +22,9 @@ sim_app = typer.Typer(help="The simulator on its own.", no_args_is_help=True)
 app.add_typer(scene_app, name="scene")
 app.add_typer(sim_app, name="sim")
 
-out = Console()
-err = Console(stderr=True)
+# soft_wrap: paths and error messages stay on one line, to be copied and searched.
+out = Console(soft_wrap=True)
+err = Console(stderr=True, soft_wrap=True)
 
 SceneArg = Annotated[
     str, typer.Option("--scene", help="A shipped scene (A, B, C) or a scene file's path.")
@@ -33,6 +34,33 @@ SceneArg = Annotated[
 def _fail(error: Exception, code: int = 2) -> typer.Exit:
     err.print(f"[bold red]error:[/] {error}", highlight=False)
     return typer.Exit(code)
+
+
+def _size(text: str) -> tuple[int, int]:
+    width, sep, height = text.lower().partition("x")
+    if not sep or not width.isdigit() or not height.isdigit():
+        raise typer.BadParameter(f"{text!r} is not WIDTHxHEIGHT, e.g. 20x20")
+    return int(width), int(height)
+
+
+@scene_app.command("generate")
+def scene_generate(
+    out_dir: Annotated[Path, typer.Option("--out", help="Directory for the scene files.")],
+    count: Annotated[int, typer.Option(help="How many scenes.")] = 1,
+    size: Annotated[str, typer.Option(help="WIDTHxHEIGHT, each 8..60.")] = "20x20",
+    seed: Annotated[int, typer.Option(help="Seed of the first scene; then +1 each.")] = 0,
+) -> None:
+    """Write random training scenes with the paper's properties (seeded, reproducible)."""
+    from sim import generate_scenes
+
+    width, height = _size(size)
+    try:
+        paths = generate_scenes(out_dir, count=count, width=width, height=height, seed=seed)
+    except (ValueError, SimError) as error:
+        raise _fail(error) from None
+    for path in paths:
+        out.print(f"  {path}", highlight=False)
+    out.print(f"Wrote {len(paths)} scene(s) of {width}×{height} to {out_dir}/")
 
 
 @scene_app.command("check")
@@ -100,8 +128,7 @@ def sim_demo(
             start=start,
             seed=seed,
             on_stop=lambda s: out.print(
-                f"  stop {s.index}: at {s.pose}, facing {s.facing.name.lower()} → "
-                f"{s.files[-1]}",
+                f"  stop {s.index}: at {s.pose}, facing {s.facing.name.lower()} → {s.files[-1]}",
                 highlight=False,
             ),
         )

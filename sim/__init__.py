@@ -1,8 +1,14 @@
 """The USAR simulator: scenes, a simulated robot in them, and its sensors (numpy only)."""
 
+from sim.coverage import Coverage as Coverage
+from sim.coverage import measure_coverage as measure_coverage
 from sim.errors import SceneFormatError as SceneFormatError
+from sim.errors import SceneGenerationError as SceneGenerationError
 from sim.errors import SimError as SimError
 from sim.errors import WorldError as WorldError
+from sim.generator import GeneratorConfig as GeneratorConfig
+from sim.generator import generate_scene as generate_scene
+from sim.generator import generate_scenes as generate_scenes
 from sim.geometry import Heading as Heading
 from sim.geometry import Pose as Pose
 from sim.scene import CellKind as CellKind

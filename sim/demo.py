@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.geometry import Heading, Pose
-from sim.imaging import depth_image, thermal_image, tile, upscale, write_png
+from sim.imaging import depth_image, stack, thermal_image, tile, upscale, write_png
 from sim.scene import CellKind, Scene
 from sim.sensors import Sensors
 from sim.world import Move, Outcome, World
@@ -150,7 +150,7 @@ def run_demo(
         trail.extend(_drive(world, _path(scene, (world.pose.x, world.pose.y), goals)))
         if world.fallen:
             break
-        heading = next(h for h in Heading if world.pose.ahead() == (tx, ty))
+        heading = next(h for h in Heading if world.pose.turned(h).ahead() == (tx, ty))
         trail.extend(_face(world, heading))
         stops.append(_snapshot(len(stops), kind, world.pose, scene, sensors, trail, out))
         if on_stop is not None:
@@ -177,11 +177,10 @@ def _snapshot(
     }
     stem = f"{index:02d}-{kind.name.lower()}"
     files = [write_png(out / f"{stem}-{name}.png", image) for name, image in views.items()]
-    dashboard = tile(
+    dashboard = stack(
         [
-            upscale(views["front"], 2),
-            np.vstack([views["thermal"], views["depth"]]),
-            np.vstack([views["map"], upscale(views["rear"], 1)]),
+            tile([upscale(views["front"], 2), upscale(views["rear"], 2)]),
+            tile([views["thermal"], views["depth"], views["map"]]),
         ]
     )
     files.append(write_png(out / f"{stem}-dashboard.png", dashboard))

@@ -22,7 +22,7 @@ from gymnasium import spaces
 from sim.scene import Scene
 from sim.scene_io import resolve_scene
 from sim.sensors import DEPTH_SHAPE, THERMAL_SHAPE, Sensors
-from sim.world import Move, Outcome, World
+from sim.world import DEFAULT_STUCK_PROBABILITY, Move, Outcome, World
 
 __all__ = ["ENV_ID", "REWARDS", "UsarEnv", "make_env"]
 
@@ -42,7 +42,7 @@ _ACTIONS = (Move.FORWARD, Move.BACKWARD, Move.ROTATE_LEFT, Move.ROTATE_RIGHT)
 class UsarEnv(gym.Env[dict[str, np.ndarray], int]):
     """The robot in one scene; ``options={"start": i}`` on reset picks the start."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012 (Gymnasium's)
 
     def __init__(
         self,
@@ -57,11 +57,16 @@ class UsarEnv(gym.Env[dict[str, np.ndarray], int]):
             raise ValueError(f"render_mode {render_mode!r}: only 'rgb_array' is offered")
         self.render_mode = render_mode
         self._start = start
-        kwargs = {} if stuck_probability is None else {"stuck_probability": stuck_probability}
-        self._world = World(self.scene, start, **kwargs)
+        self._world = World(
+            self.scene,
+            start,
+            stuck_probability=(
+                DEFAULT_STUCK_PROBABILITY if stuck_probability is None else stuck_probability
+            ),
+        )
         self._sensors = Sensors(self.scene)
         ir_max = self._sensors.infrared.max_range_mm
-        self.observation_space = spaces.Dict(
+        self.observation_space = spaces.Dict(  # type: ignore[assignment]
             {
                 "depth": spaces.Box(0.0, 10_000.0, DEPTH_SHAPE, np.float32),
                 "ir": spaces.Box(0.0, ir_max, (5,), np.float32),
@@ -69,7 +74,7 @@ class UsarEnv(gym.Env[dict[str, np.ndarray], int]):
                 "pose": spaces.MultiDiscrete([self.scene.width, self.scene.height, 4]),
             }
         )
-        self.action_space = spaces.Discrete(4)
+        self.action_space = spaces.Discrete(4)  # type: ignore[assignment]
 
     def _observe(self) -> dict[str, np.ndarray]:
         reading = self._sensors.read(self._world.pose)
@@ -107,9 +112,7 @@ class UsarEnv(gym.Env[dict[str, np.ndarray], int]):
         self._sensors.reseed(int(sensor_seed))
         return self._observe(), self._info()
 
-    def step(
-        self, action: int
-    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+    def step(self, action: int) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """One move; returns observation, reward, terminated, truncated, info."""
         if not self.action_space.contains(action):
             raise ValueError(f"action {action!r} is not one of 0, 1, 2, 3")
@@ -131,7 +134,7 @@ class UsarEnv(gym.Env[dict[str, np.ndarray], int]):
         terminated = result.outcome is Outcome.FELL or done
         return self._observe(), reward, terminated, False, self._info(result.outcome)
 
-    def render(self) -> np.ndarray | None:  # type: ignore[override]
+    def render(self) -> np.ndarray | None:
         """The front camera image when ``render_mode='rgb_array'``."""
         if self.render_mode != "rgb_array":
             return None

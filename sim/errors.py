@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["SceneFormatError", "SimError", "WorldError"]
+__all__ = ["SceneFormatError", "SceneGenerationError", "SimError", "WorldError"]
 
 
 class SimError(Exception):
@@ -40,3 +40,7 @@ class SceneFormatError(SimError, ValueError):
 
 class WorldError(SimError):
     """A request the simulated world cannot carry out (an unknown move, a bad start)."""
+
+
+class SceneGenerationError(SimError, RuntimeError):
+    """No random draw met every guarantee of the generator within its allowed attempts."""

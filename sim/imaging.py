@@ -11,7 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["colorize", "depth_image", "thermal_image", "tile", "upscale", "write_png"]
+__all__ = [
+    "colorize",
+    "depth_image",
+    "stack",
+    "thermal_image",
+    "tile",
+    "upscale",
+    "write_png",
+]
 
 # Control points of a perceptually ordered map, dark blue → purple → orange → pale yellow.
 _RAMP = np.array(
@@ -67,6 +75,17 @@ def tile(images: list[np.ndarray], *, gap: int = 4, background: int = 24) -> np.
         canvas[gap : gap + im.shape[0], x : x + im.shape[1]] = im
         x += im.shape[1] + gap
     return canvas
+
+
+def stack(images: list[np.ndarray], *, background: int = 24) -> np.ndarray:
+    """Images one above the other, left-aligned, padded to the widest."""
+    width = max(im.shape[1] for im in images)
+    padded = []
+    for im in images:
+        pad = np.full((im.shape[0], width, 3), background, dtype=np.uint8)
+        pad[:, : im.shape[1]] = im
+        padded.append(pad)
+    return np.vstack(padded)
 
 
 def write_png(path: str | Path, image: np.ndarray) -> Path:

@@ -125,9 +125,7 @@ def parse_scene(text: str, *, path: str | Path | None = None) -> Scene:
 
     if not rows:
         fail("the file has no grid rows; add the grid below the headers", len(lines) + 1, 1)
-    grid = np.array(
-        [[CellKind.from_char(c) for c in row] for _, row in rows], dtype=np.uint8
-    )
+    grid = np.array([[CellKind.from_char(c) for c in row] for _, row in rows], dtype=np.uint8)
     height, width = grid.shape
 
     if "start" not in headers:

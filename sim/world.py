@@ -67,9 +67,7 @@ class World:
         stuck_probability: float = DEFAULT_STUCK_PROBABILITY,
     ) -> None:
         if not 0.0 <= stuck_probability <= 1.0:
-            raise WorldError(
-                f"stuck_probability {stuck_probability!r} must lie between 0 and 1"
-            )
+            raise WorldError(f"stuck_probability {stuck_probability!r} must lie between 0 and 1")
         self.scene = scene
         self.stuck_probability = stuck_probability
         self._start = self._start_pose(start)
@@ -85,8 +83,7 @@ class World:
             return start
         if not 0 <= start < len(self.scene.starts):
             raise WorldError(
-                f"scene {self.scene.name!r} has starts 0..{len(self.scene.starts) - 1}, "
-                f"not {start}"
+                f"scene {self.scene.name!r} has starts 0..{len(self.scene.starts) - 1}, not {start}"
             )
         return self.scene.starts[start]
 

@@ -25,9 +25,9 @@ DEPTH_SHAPE = (24, 32)
 """Rows × columns of a depth frame."""
 
 
-def cell_samples(heading: Heading, shape: tuple[int, int] = DEPTH_SHAPE) -> tuple[
-    np.ndarray, np.ndarray, np.ndarray
-]:
+def cell_samples(
+    heading: Heading, shape: tuple[int, int] = DEPTH_SHAPE
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """In-cell positions ``(a, b)`` of every pixel when the cell is seen facing ``heading``.
 
     Returns ``a`` (east) and ``b`` (north) in ``[0, 1]`` and ``t``, the forward fraction
@@ -71,9 +71,7 @@ class DepthSensor:
         self._cache: dict[tuple[int, int, Heading], np.ndarray] = {}
         # World X, Y of every pixel's sample point relative to the cell's south-west corner.
         cell = scene.cell_m
-        self._offsets = {
-            h: (a * cell, b * cell) for h, (a, b, _) in self._samples.items()
-        }
+        self._offsets = {h: (a * cell, b * cell) for h, (a, b, _) in self._samples.items()}
 
     def clean(self, pose: Pose) -> np.ndarray:
         """The noise-free frame (float32 mm, read-only) seen from ``pose``."""

@@ -82,10 +82,10 @@ class InfraredSensor:
                     continue  # the robot's own cell
                 for column, value in zip(columns, (cx[i], cy[i], ranges[i], beam), strict=True):
                     column.append(value)
-        dx, dy, rng, beam = (np.array(c) for c in columns)
-        assert np.abs(dx).max() <= _PAD and np.abs(dy).max() <= _PAD
-        starts = np.searchsorted(beam, np.arange(len(_MOUNTS)))
-        return dx.astype(np.intp), dy.astype(np.intp), rng, starts
+        cell_dx, cell_dy, start_mm, beams = (np.array(c) for c in columns)
+        assert np.abs(cell_dx).max() <= _PAD and np.abs(cell_dy).max() <= _PAD
+        starts = np.searchsorted(beams, np.arange(len(_MOUNTS)))
+        return cell_dx.astype(np.intp), cell_dy.astype(np.intp), start_mm, starts
 
     def clean(self, pose: Pose) -> np.ndarray:
         """Noise-free ranges in mm (``inf`` = nothing in range), shape ``(5,)``."""

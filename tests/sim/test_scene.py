@@ -118,12 +118,7 @@ def test_missing_file_and_unknown_shipped_name(tmp_path: Path):
 
 
 def test_reachable_and_border_follow_scenes_md():
-    scene = sim.parse_scene(
-        "# scene: r\n# start: 0 0 E\n"
-        ".c#..\n"
-        "##V#.\n"
-        "D.#..\n"
-    )
+    scene = sim.parse_scene("# scene: r\n# start: 0 0 E\n.c#..\n##V#.\nD.#..\n")
     reachable = {(int(x), int(y)) for y, x in zip(*np.nonzero(scene.reachable), strict=True)}
     assert reachable == {(0, 0), (1, 0)}  # the right-hand pocket is cut off
     border = {(int(x), int(y)) for y, x in zip(*np.nonzero(scene.border), strict=True)}

@@ -83,7 +83,7 @@ def test_reset_restores_the_start_and_clears_counts():
 
 def test_bad_requests_say_what_is_wrong():
     s = scene("...\n...\n")
-    with pytest.raises(WorldError, match="starts 0..0, not 3"):
+    with pytest.raises(WorldError, match=r"starts 0\.\.0, not 3"):
         World(s, 3)
     with pytest.raises(WorldError, match="between 0 and 1"):
         World(s, stuck_probability=1.5)
