@@ -1,0 +1,34 @@
+"""What a robot gives and takes, and the drivers that reach one: simulator and serial."""
+
+from robot_bridge.bridge import Bridge as Bridge
+from robot_bridge.bridge import BridgeEvent as BridgeEvent
+from robot_bridge.check import CheckResult as CheckResult
+from robot_bridge.check import run_check as run_check
+from robot_bridge.driver import RobotDriver as RobotDriver
+from robot_bridge.errors import BridgeError as BridgeError
+from robot_bridge.errors import CommandTimeoutError as CommandTimeoutError
+from robot_bridge.errors import ConnectError as ConnectError
+from robot_bridge.errors import FramingError as FramingError
+from robot_bridge.errors import HandshakeError as HandshakeError
+from robot_bridge.errors import LinkLostError as LinkLostError
+from robot_bridge.errors import MoveOutcomeUnknownError as MoveOutcomeUnknownError
+from robot_bridge.errors import NotConnectedError as NotConnectedError
+from robot_bridge.errors import PayloadError as PayloadError
+from robot_bridge.errors import PortBusyError as PortBusyError
+from robot_bridge.errors import PortNotFoundError as PortNotFoundError
+from robot_bridge.errors import RobotBusyError as RobotBusyError
+from robot_bridge.errors import RobotEStoppedError as RobotEStoppedError
+from robot_bridge.errors import RobotRefusedError as RobotRefusedError
+from robot_bridge.serial.driver import SerialDriver as SerialDriver
+from robot_bridge.serial.driver import SerialTimings as SerialTimings
+from robot_bridge.serial.emulator import EmulatorConfig as EmulatorConfig
+from robot_bridge.serial.emulator import RobotEmulator as RobotEmulator
+from robot_bridge.sim_driver import SimDriver as SimDriver
+from robot_bridge.types import Action as Action
+from robot_bridge.types import LinkEvent as LinkEvent
+from robot_bridge.types import LinkHealth as LinkHealth
+from robot_bridge.types import LinkState as LinkState
+from robot_bridge.types import MoveResult as MoveResult
+from robot_bridge.types import Odometry as Odometry
+from robot_bridge.types import RobotInfo as RobotInfo
+from robot_bridge.types import SensorFrame as SensorFrame

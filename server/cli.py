@@ -9,6 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from robot_bridge.commands import robot_check, robot_emulator
 from sim import SceneFormatError, SimError, load_scene, resolve_scene
 
 app = typer.Typer(
@@ -21,6 +22,8 @@ scene_app = typer.Typer(help="Scene files: generate, check, show.", no_args_is_h
 sim_app = typer.Typer(help="The simulator on its own.", no_args_is_help=True)
 app.add_typer(scene_app, name="scene")
 app.add_typer(sim_app, name="sim")
+app.command("robot-emulator")(robot_emulator)
+app.command("robot-check")(robot_check)
 
 # soft_wrap: paths and error messages stay on one line, to be copied and searched.
 out = Console(soft_wrap=True)

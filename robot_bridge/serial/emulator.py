@@ -1,0 +1,422 @@
+"""The robot's firmware, emulated: a simulated robot behind a pseudo-terminal (PROTOCOL.md).
+
+``RobotEmulator`` opens a pseudo-terminal and runs ``sim.World`` + ``sim.sensors.Sensors``
+behind it, answering every host packet as the reference firmware does: HELLO_ACK, ACK with
+BUSY / BAD_PAYLOAD / ESTOPPED, MOVE_DONE with every result, the e-stop latch, the 500 ms
+watchdog with FAULT WATCHDOG, STATUS at 10 Hz, chunked scans. It can throttle what it sends
+to a baud rate and inject byte corruption, byte loss and latency, in both directions.
+
+One thread runs the robot (reads the port, acts, ticks the clock); one thread writes, so that
+throttling and latency never delay the robot's reactions.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import queue
+import select
+import threading
+import time
+import tty
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from robot_bridge.errors import BridgeError, PayloadError
+from robot_bridge.serial import messages as m
+from robot_bridge.serial.framing import Packet, StreamDecoder, encode_packet
+from robot_bridge.types import Action, MoveResult
+from sim.geometry import Pose
+from sim.scene import CellKind
+from sim.world import Move, Outcome, World
+
+__all__ = ["EmulatorConfig", "RobotEmulator", "SensorSource", "odometry_of"]
+
+_OUTCOMES = {
+    Outcome.DONE: MoveResult.DONE,
+    Outcome.COLLIDED: MoveResult.COLLIDED,
+    Outcome.STUCK: MoveResult.STUCK,
+    Outcome.FELL: MoveResult.FELL,
+}
+_MOVES = {
+    Action.FORWARD: Move.FORWARD,
+    Action.BACKWARD: Move.BACKWARD,
+    Action.ROTATE_LEFT: Move.ROTATE_LEFT,
+    Action.ROTATE_RIGHT: Move.ROTATE_RIGHT,
+}
+
+
+class SensorSource(Protocol):
+    """What the emulator reads its sensors from (``sim.sensors.Sensors`` is one)."""
+
+    def read(self, pose: Pose) -> _Reading:
+        """Depth (mm), IR (mm, ``inf`` = nothing) and thermal (kelvin) at ``pose``."""
+        ...
+
+
+class _Reading(Protocol):
+    @property
+    def depth_mm(self) -> np.ndarray: ...
+    @property
+    def ir_mm(self) -> np.ndarray: ...
+    @property
+    def thermal_k(self) -> np.ndarray: ...
+
+
+@dataclass(frozen=True, slots=True)
+class EmulatorConfig:
+    """How the emulated robot behaves and how bad its link is."""
+
+    move_seconds: float = 1.0
+    """How long a move takes, real time."""
+    watchdog_ms: int = 500
+    status_hz: float = 10.0
+    baud: int | None = None
+    """Throttle what the robot sends to this line rate (10 bits a byte); ``None``: no limit."""
+    corrupt: float = 0.0
+    """Chance, per byte and each direction, that one bit of it flips."""
+    drop: float = 0.0
+    """Chance, per byte and each direction, that it is lost."""
+    latency_ms: float = 0.0
+    """Added to every packet the robot sends."""
+    chunk_values: int = m.MAX_CHUNK_VALUES
+    refuse_obstacles: bool = False
+    """Refuse a drive into an obstacle with BLOCKED (a robot with proximity stops); else the
+    robot drives and COLLIDES."""
+    battery_mv: int = 12000
+    fw_version: tuple[int, int] = (1, 0)
+    seed: int | None = None
+    """Seeds the link impairments."""
+    link_path: Path | None = None
+    """A stable symlink to the pseudo-terminal, kept across ``unplug``/``replug``, as
+    ``/dev/serial/by-id`` is for a USB robot."""
+
+
+def odometry_of(origin: Pose, pose: Pose, cell_mm: int) -> tuple[int, int, int]:
+    """``(x_mm, y_mm, heading_cdeg)`` of ``pose`` in the frame of the start pose ``origin``.
+
+    PROTOCOL.md: origin at the start cell's centre, +y along the start heading, +x to its
+    right, heading 0 = start heading, clockwise, hundredths of a degree.
+    """
+    forward, right = origin.heading, origin.heading.right()
+    dx, dy = pose.x - origin.x, pose.y - origin.y
+    y_cells = dx * forward.dx + dy * forward.dy
+    x_cells = dx * right.dx + dy * right.dy
+    return x_cells * cell_mm, y_cells * cell_mm, ((pose.heading - origin.heading) % 4) * 9000
+
+
+def _u16(values: np.ndarray, scale: float = 1.0) -> tuple[int, ...]:
+    scaled = np.nan_to_num(np.asarray(values, dtype=np.float64) * scale, posinf=65535.0)
+    return tuple(int(v) for v in np.clip(np.rint(scaled), 0, 65535).ravel())
+
+
+class RobotEmulator:
+    """A simulated robot speaking PROTOCOL.md on a pseudo-terminal.
+
+    ``start()`` returns the device path for the driver's ``--port``. ``executed`` lists
+    ``(seq, message)`` of every host packet the robot acted on, for tests to check.
+    """
+
+    def __init__(
+        self, world: World, sensors: SensorSource, config: EmulatorConfig | None = None
+    ) -> None:
+        self.world = world
+        self.sensors = sensors
+        self.config = config or EmulatorConfig()
+        self.cell_mm = int(world.scene.cell_m * 1000 + 0.5)
+        self.origin = world.pose
+        self.executed: list[tuple[int, m.Message]] = []
+        self.faults: list[m.Fault] = []
+        self.watchdog_trips: list[tuple[float, float]] = []
+        """``(last valid packet, motors stopped)`` monotonic times of each watchdog stop."""
+        self.decoder = StreamDecoder(m.HOST_TYPES)
+        self.bad_payloads = 0
+        self.tx_dropped = 0
+        self._rng = np.random.default_rng(self.config.seed)
+        self._lock = threading.Lock()
+        self._out: queue.SimpleQueue[tuple[float, bytes] | None] = queue.SimpleQueue()
+        self._running = False
+        self._threads: list[threading.Thread] = []
+        self._master: int | None = None
+        self._slave: int | None = None
+        self.path: str | None = None
+        self._seq = 0
+        self._t0 = time.monotonic()
+        self._estop = False
+        self._move: tuple[int, Action, float] | None = None
+        self._last_rx: float | None = None
+        self._link_up = False
+        self._next_status = 0.0
+
+    # -- life cycle ---------------------------------------------------------------------
+    @property
+    def port(self) -> str:
+        """What a driver should open: the stable link if configured, else the pty path."""
+        if self.config.link_path is not None:
+            return str(self.config.link_path)
+        if self.path is None:
+            raise BridgeError("the emulator has no port yet; call start() first")
+        return self.path
+
+    def start(self) -> str:
+        """Open the pseudo-terminal, start the robot; return the port to connect to."""
+        self._open_pty()
+        self._running = True
+        for target in (self._robot_loop, self._writer_loop):
+            thread = threading.Thread(target=target, name=f"emulator-{target.__name__}")
+            thread.daemon = True
+            thread.start()
+            self._threads.append(thread)
+        return self.port
+
+    def stop(self) -> None:
+        """Stop the robot and close the pseudo-terminal."""
+        self._running = False
+        self._out.put(None)
+        for thread in self._threads:
+            thread.join(timeout=2)
+        self._threads.clear()
+        self._close_pty()
+
+    def __enter__(self) -> RobotEmulator:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def unplug(self) -> None:
+        """Close the pseudo-terminal as a pulled USB cable would; the robot runs on."""
+        with self._lock:
+            self._close_pty()
+
+    def replug(self) -> str:
+        """Open a new pseudo-terminal (and point the stable link at it); return the port."""
+        with self._lock:
+            self._open_pty()
+        return self.port
+
+    def _open_pty(self) -> None:
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        os.set_blocking(master, False)
+        self._master, self._slave, self.path = master, slave, os.ttyname(slave)
+        self.decoder.feed(b"\x00")  # a new line: forget any half-received frame
+        link = self.config.link_path
+        if link is not None:
+            tmp = link.with_name(link.name + ".new")
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
+            tmp.symlink_to(self.path)
+            tmp.replace(link)
+
+    def _close_pty(self) -> None:
+        if self.config.link_path is not None:
+            with contextlib.suppress(FileNotFoundError):
+                self.config.link_path.unlink()
+        for fd in (self._master, self._slave):
+            if fd is not None:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self._master = self._slave = None
+
+    # -- the robot ----------------------------------------------------------------------
+    def _robot_loop(self) -> None:
+        while self._running:
+            master = self._master
+            data = b""
+            if master is None:
+                time.sleep(0.005)
+            else:
+                try:
+                    ready, _, _ = select.select([master], [], [], 0.002)
+                    if ready:
+                        data = os.read(master, 4096)
+                except OSError:
+                    # No one has the other end open, or we were unplugged: nothing heard.
+                    time.sleep(0.002)
+            with self._lock:
+                if data:
+                    for packet in self.decoder.feed(self._impair(data)):
+                        self._on_packet(packet)
+                self._tick(time.monotonic())
+
+    def _on_packet(self, packet: Packet) -> None:
+        now = time.monotonic()
+        self._last_rx, self._link_up = now, True
+        try:
+            message = m.decode(packet)
+        except PayloadError:
+            self.bad_payloads += 1
+            self._send(m.Ack(packet.seq, m.AckStatus.BAD_PAYLOAD))
+            return
+        if isinstance(message, m.Hello):
+            self._send(self._hello_ack())
+        elif isinstance(message, m.Heartbeat):
+            return
+        elif isinstance(message, m.Move):
+            self._on_move(packet.seq, message, now)
+        elif isinstance(message, m.Stop | m.EStop):
+            self.executed.append((packet.seq, message))
+            self._send(m.Ack(packet.seq))
+            self._estop = self._estop or isinstance(message, m.EStop)
+            self._end_move(MoveResult.STOPPED)
+        elif isinstance(message, m.Reset):
+            self.executed.append((packet.seq, message))
+            self._estop = False
+            self._send(m.Ack(packet.seq))
+        elif isinstance(message, m.Scan):
+            self.executed.append((packet.seq, message))
+            self._send(m.Ack(packet.seq))
+            self._send_scan(message.scan_id)
+
+    def _hello_ack(self) -> m.HelloAck:
+        major, minor = self.config.fw_version
+        return m.HelloAck(
+            fw_major=major,
+            fw_minor=minor,
+            watchdog_ms=self.config.watchdog_ms,
+            cell_mm=self.cell_mm,
+        )
+
+    def _on_move(self, seq: int, move: m.Move, now: float) -> None:
+        if self._estop:
+            self._send(m.Ack(seq, m.AckStatus.ESTOPPED))
+            return
+        if self._move is not None:
+            self._send(m.Ack(seq, m.AckStatus.BUSY))
+            return
+        self.executed.append((seq, move))
+        self._send(m.Ack(seq))
+        if self.config.refuse_obstacles and self._obstacle(move.action):
+            self._send(m.MoveDone(move.cmd_id, MoveResult.BLOCKED))
+            return
+        self._move = (move.cmd_id, move.action, now + self.config.move_seconds)
+
+    def _obstacle(self, action: Action) -> bool:
+        if action not in (Action.FORWARD, Action.BACKWARD):
+            return False
+        pose = self.world.pose
+        x, y = pose.ahead(1 if action is Action.FORWARD else -1)
+        kind = self.world.scene.kind(x, y)
+        # Proximity sensors see what stands on the floor, not a drop in it.
+        return not kind.passable and kind is not CellKind.DROP
+
+    def _end_move(self, result: MoveResult | None) -> None:
+        """End the move under way: ``None`` lets the world decide, else a forced result."""
+        if self._move is None:
+            return
+        cmd_id, action, _ = self._move
+        self._move = None
+        if result is None:
+            result = _OUTCOMES[self.world.step(_MOVES[action]).outcome]
+        self._send(m.MoveDone(cmd_id, result))
+
+    def _tick(self, now: float) -> None:
+        if self._move is not None and now >= self._move[2]:
+            self._end_move(None)
+        watchdog = self.config.watchdog_ms / 1000
+        if self._link_up and self._last_rx is not None and now - self._last_rx >= watchdog:
+            self._link_up = False
+            self.watchdog_trips.append((self._last_rx, now))
+            self._end_move(MoveResult.STOPPED)
+            fault = m.Fault(
+                m.FaultCode.WATCHDOG,
+                f"no valid packet for {self.config.watchdog_ms} ms; motors stopped",
+            )
+            self.faults.append(fault)
+            self._send(fault)
+        if self._link_up and now >= self._next_status:
+            self._next_status = max(self._next_status + 1 / self.config.status_hz, now)
+            self._send(self._status(now))
+
+    def _status(self, now: float) -> m.Status:
+        x_mm, y_mm, cdeg = odometry_of(self.origin, self.world.pose, self.cell_mm)
+        ir = self.sensors.read(self.world.pose).ir_mm
+        return m.Status(
+            t_ms=int((now - self._t0) * 1000) & 0xFFFFFFFF,
+            x_mm=x_mm,
+            y_mm=y_mm,
+            heading_cdeg=cdeg,
+            moving=self._move is not None,
+            estop=self._estop,
+            battery_mv=self.config.battery_mv,
+            ir_mm=_u16(ir),
+        )
+
+    def _send_scan(self, scan_id: int) -> None:
+        reading = self.sensors.read(self.world.pose)
+        per = self.config.chunk_values
+        for cls, values in (
+            (m.DepthChunk, _u16(reading.depth_mm)),
+            (m.ThermalChunk, _u16(reading.thermal_k, 100.0)),
+        ):
+            chunks = -(-len(values) // per)
+            for index in range(chunks):
+                offset = index * per
+                part = values[offset : offset + per]
+                self._send(cls(scan_id, index, chunks, offset, part))
+
+    # -- the link -----------------------------------------------------------------------
+    def _send(self, message: m.Message) -> None:
+        wire = encode_packet(m.encode(message, self._seq))
+        self._seq = (self._seq + 1) & 0xFFFF
+        due = time.monotonic() + self.config.latency_ms / 1000
+        self._out.put((due, self._impair(wire)))
+
+    def _impair(self, data: bytes) -> bytes:
+        corrupt, drop = self.config.corrupt, self.config.drop
+        if not (corrupt or drop):
+            return data
+        buf = np.frombuffer(data, dtype=np.uint8).copy()
+        if corrupt:
+            hit = self._rng.random(len(buf)) < corrupt
+            bits = self._rng.integers(0, 8, len(buf))
+            buf[hit] ^= (1 << bits[hit]).astype(np.uint8)
+        if drop:
+            buf = buf[self._rng.random(len(buf)) >= drop]
+        return buf.tobytes()
+
+    def _writer_loop(self) -> None:
+        line_free = 0.0
+        baud = self.config.baud
+        while True:
+            item = self._out.get()
+            if item is None:
+                return
+            due, data = item
+            wait = due - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            # Throttle in small pieces so the reader sees bytes arrive as a UART gives them.
+            step = 64 if baud else len(data)
+            for start in range(0, len(data), step):
+                piece = data[start : start + step]
+                if baud:
+                    wait = line_free - time.monotonic()
+                    if wait > 0:
+                        time.sleep(wait)
+                    line_free = max(line_free, time.monotonic()) + len(piece) * 10 / baud
+                self._write(piece)
+
+    def _write(self, data: bytes) -> None:
+        deadline = time.monotonic() + 0.5
+        while data:
+            master = self._master
+            if master is None:
+                self.tx_dropped += 1
+                return
+            try:
+                data = data[os.write(master, data) :]
+            except BlockingIOError:
+                # Nobody reads the other end: like a UART, the bytes are lost after a while.
+                if time.monotonic() > deadline:
+                    self.tx_dropped += 1
+                    return
+                time.sleep(0.001)
+            except OSError:
+                self.tx_dropped += 1
+                return

@@ -1,0 +1,130 @@
+"""The simulator driver, the bridge's run-time switch to a serial robot, and its deadman."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+
+import pytest
+
+import sim
+from robot_bridge.bridge import Bridge, BridgeEvent
+from robot_bridge.driver import RobotDriver
+from robot_bridge.errors import RobotBusyError, RobotEStoppedError
+from robot_bridge.serial.driver import SerialDriver
+from robot_bridge.sim_driver import SimDriver
+from robot_bridge.types import Action, MoveResult
+from sim.geometry import Heading, Pose
+from sim.sensors import Sensors
+from tests.robot_bridge.conftest import COURSE, EmulatorFactory, run
+
+
+def _sim(**options: object) -> SimDriver:
+    scene = sim.parse_scene(COURSE)
+    world = sim.World(scene, 0, seed=1, stuck_probability=1.0)
+    return SimDriver(world, Sensors(scene, seed=3), **options)  # type: ignore[arg-type]
+
+
+def test_both_drivers_are_robot_drivers(emulator: EmulatorFactory) -> None:
+    assert isinstance(_sim(), RobotDriver)
+    assert isinstance(SerialDriver("loop://"), RobotDriver)
+
+
+def test_the_simulator_driver_moves_and_senses_at_full_speed() -> None:
+    driver = _sim(speed="max")
+
+    async def main() -> None:
+        await driver.connect()
+        assert await driver.execute(Action.FORWARD) is MoveResult.DONE
+        assert await driver.execute(Action.FORWARD) is MoveResult.STUCK
+        frame = await driver.sense()
+        assert frame.pose == Pose(2, 1, Heading.E)
+        assert frame.odometry is not None and frame.odometry.y_mm == 917
+        assert frame.depth_mm.shape == (24, 32) and frame.ir_mm.shape == (5,)
+        await driver.estop()
+        with pytest.raises(RobotEStoppedError):
+            await driver.execute(Action.ROTATE_LEFT)
+        await driver.reset()
+        assert await driver.execute(Action.ROTATE_LEFT) is MoveResult.DONE
+        await driver.close()
+
+    run(main())
+
+
+def test_a_simulated_move_takes_its_time_and_can_be_stopped() -> None:
+    driver = _sim(move_seconds=5.0)
+
+    async def main() -> None:
+        await driver.connect()
+        move = asyncio.create_task(driver.execute(Action.FORWARD))
+        await asyncio.sleep(0.05)
+        with pytest.raises(RobotBusyError):
+            await driver.execute(Action.ROTATE_LEFT)
+        await driver.execute(Action.STOP)
+        assert await move is MoveResult.STOPPED
+        assert driver.world.pose == Pose(1, 1, Heading.E)
+
+    run(main())
+
+
+def test_the_bridge_stops_the_robot_when_the_commanding_side_goes_quiet() -> None:
+    events: list[BridgeEvent] = []
+    bridge = Bridge(_sim(move_seconds=5.0), quiet_s=0.3, on_event=events.append)
+
+    async def main() -> tuple[MoveResult, float]:
+        await bridge.start()
+        started = time.monotonic()
+        result = await asyncio.wait_for(bridge.execute(Action.FORWARD), 2.0)
+        elapsed = time.monotonic() - started
+        await bridge.close()
+        return result, elapsed
+
+    result, elapsed = run(main())
+    assert result is MoveResult.STOPPED
+    assert 0.3 <= elapsed < 0.6
+    assert [e.kind for e in events] == ["deadman_stop"]
+
+
+def test_a_commanding_side_that_keeps_talking_is_not_stopped() -> None:
+    bridge = Bridge(_sim(move_seconds=0.6), quiet_s=0.3)
+
+    async def main() -> MoveResult:
+        await bridge.start()
+
+        async def talk() -> None:
+            while True:
+                bridge.heartbeat()
+                await asyncio.sleep(0.05)
+
+        talker = asyncio.create_task(talk())
+        result = await bridge.execute(Action.ROTATE_RIGHT)
+        talker.cancel()
+        await bridge.close()
+        return result
+
+    assert run(main()) is MoveResult.DONE
+
+
+def test_switching_from_simulator_to_serial_stops_first_and_reports(
+    emulator: EmulatorFactory,
+) -> None:
+    robot = emulator(move_seconds=0.05)
+    events: list[BridgeEvent] = []
+    simulated = _sim(move_seconds=5.0)
+    bridge = Bridge(simulated, on_event=events.append)
+
+    async def main() -> tuple[MoveResult, MoveResult]:
+        await bridge.start()
+        move = asyncio.create_task(bridge.execute(Action.FORWARD))
+        await asyncio.sleep(0.05)
+        info = await bridge.switch(SerialDriver(robot.port))
+        assert info.port == robot.port
+        stopped = await move
+        moved = await bridge.execute(Action.ROTATE_LEFT)
+        await bridge.close()
+        return stopped, moved
+
+    stopped, moved = run(main())
+    assert (stopped, moved) == (MoveResult.STOPPED, MoveResult.DONE)
+    assert simulated.world.steps == 0 and robot.world.steps == 1
+    assert [(e.kind, e.detail) for e in events] == [("switched", f"sim → {robot.port}")]
