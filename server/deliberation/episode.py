@@ -1,0 +1,159 @@
+"""One run of a controller in the simulator, synchronously: sense, decide, act, until the
+robot exits, falls or runs out of steps. Training and evaluation are built on it.
+
+The loop is the runtime's (ARCHITECTURE.md, data flow) without the clocks and sockets:
+prompts go to a ``SimulatedOperator``, take-overs are driven by it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from robot_bridge.types import Action, MoveResult, SensorFrame
+from server.deliberation.controller import Controller
+from server.deliberation.decisions import ActionDecision, ExitScene, Prompt, Tag
+from server.deliberation.operators import SimulatedOperator
+from sim.coverage import measure_coverage
+from sim.scene import Scene
+from sim.sensors.suite import Sensors
+from sim.world import Move, Outcome, World
+
+__all__ = ["EpisodeResult", "frame_of", "run_episode"]
+
+_MOVE_OF = {
+    Action.FORWARD: Move.FORWARD,
+    Action.BACKWARD: Move.BACKWARD,
+    Action.ROTATE_LEFT: Move.ROTATE_LEFT,
+    Action.ROTATE_RIGHT: Move.ROTATE_RIGHT,
+}
+_RESULT_OF = {
+    Outcome.DONE: MoveResult.DONE,
+    Outcome.COLLIDED: MoveResult.COLLIDED,
+    Outcome.STUCK: MoveResult.STUCK,
+    Outcome.FELL: MoveResult.FELL,
+}
+
+
+@dataclass(slots=True)
+class EpisodeResult:
+    """What one run did: the measures of the paper's evaluation."""
+
+    steps: int
+    fully_explored: bool
+    coverage: float
+    collisions: dict[str, int]
+    victims_found: int
+    victims_total: int
+    false_tags: int
+    hc_requests: int
+    operator_moves: int
+    exited: bool
+    fell: bool
+    reward: float
+    shield_interventions: int = 0
+    tags: list[tuple[int, int]] = field(default_factory=list)
+
+    @property
+    def collision_count(self) -> int:
+        """Collisions of every kind."""
+        return sum(self.collisions.values())
+
+    @property
+    def missed_victims(self) -> int:
+        """Victims not found."""
+        return self.victims_total - self.victims_found
+
+
+def frame_of(sensors: Sensors, world: World, time: float) -> SensorFrame:
+    """The frame the simulated robot senses where it stands (no cameras)."""
+    reading = sensors.read(world.pose)
+    return SensorFrame(
+        time=time,
+        pose=world.pose,
+        depth_mm=reading.depth_mm,
+        ir_mm=reading.ir_mm,
+        thermal_k=reading.thermal_k,
+        points=reading.points,
+    )
+
+
+def run_episode(
+    scene: Scene,
+    start: int,
+    controller: Controller,
+    *,
+    seed: int,
+    max_steps: int = 3000,
+    operator: SimulatedOperator | None = None,
+    sensor_noise: bool = True,
+    stuck_probability: float | None = None,
+) -> EpisodeResult:
+    """Run ``controller`` from ``scene.starts[start]`` until it exits, falls or has taken
+    ``max_steps`` robot steps (its own and the operator's)."""
+    if max_steps < 1:
+        raise ValueError(f"max_steps = {max_steps!r}: must be at least 1")
+    kwargs = {} if stuck_probability is None else {"stuck_probability": stuck_probability}
+    world = World(scene, start, seed=seed, **kwargs)
+    sensors = Sensors(scene, seed=seed, noise=sensor_noise)
+    operator = operator or SimulatedOperator(scene)
+    brain_reward = 0.0
+    clock = 0.0
+    controller.observe(frame_of(sensors, world, clock))
+    exited = False
+    idle = 0
+    while world.steps < max_steps and not world.fallen:
+        clock += 1.0
+        if controller.operator_driving:
+            assert controller.pose is not None
+            planned = None if controller.plan is None else controller.plan.action
+            action = operator.drive(controller.belief, controller.pose, planned)
+            result = _RESULT_OF[world.step(_MOVE_OF[action]).outcome]
+            controller.learn_from_operator(action, result)
+            controller.observe(frame_of(sensors, world, clock))
+            continue
+        decision = controller.decide()
+        if decision is None:
+            if controller.pending_prompt is None:
+                break  # done, or nothing the controller can do
+            decision = controller.pending_prompt
+        if isinstance(decision, ActionDecision):
+            idle = 0
+            outcome = world.step(_MOVE_OF[decision.action]).outcome
+            controller.feedback(decision.action, _RESULT_OF[outcome])
+            if outcome is not Outcome.FELL:
+                controller.observe(frame_of(sensors, world, clock))
+        elif isinstance(decision, Prompt):
+            assert controller.pose is not None
+            response = operator.answer(decision, controller.belief, controller.pose)
+            controller.answer(decision.id, response)
+        elif isinstance(decision, Tag):
+            idle += 1
+        elif isinstance(decision, ExitScene):
+            exited = True
+            break
+        if idle > 1000:
+            raise RuntimeError("the controller tagged 1000 times without moving")
+    controller.end()
+    brain_reward = controller.total_reward
+    coverage = measure_coverage(
+        scene, visited=world.visited, classified=controller.belief.classified
+    )
+    victims = set(scene.victims)
+    tags = [t.cell for t in controller.tagged]
+    found = len(victims & set(tags))
+    return EpisodeResult(
+        steps=world.steps,
+        fully_explored=coverage.fully_explored,
+        coverage=coverage.fraction,
+        collisions={kind.name.lower(): n for kind, n in world.collisions.items()},
+        victims_found=found,
+        victims_total=len(victims),
+        false_tags=sum(1 for c in tags if c not in victims),
+        hc_requests=controller.hc_requests,
+        operator_moves=controller.operator_moves,
+        exited=exited,
+        fell=world.fallen,
+        reward=brain_reward,
+        shield_interventions=controller.shield_interventions,
+        tags=tags,
+    )

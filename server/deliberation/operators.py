@@ -1,0 +1,85 @@
+"""A simulated operator for HC requests in training and evaluation, and the training judge.
+
+The simulated operator knows the scene (a person watching the cameras would): it tags a
+victim prompt exactly when a person lies in the cell, breaks a direction tie towards the
+nearest unexplored cell it sees on the map, accepts every take-over, and drives the robot's
+own plan, but never into something it can see it may not enter.
+"""
+
+from __future__ import annotations
+
+from robot_bridge.types import Action
+from server.deliberation.belief import BeliefMap
+from server.deliberation.decisions import Prompt, PromptKind, PromptResponse, Tag
+from server.deliberation.frontier import nearest_frontier_plan
+from sim.coverage import measure_coverage
+from sim.geometry import Heading, Pose
+from sim.scene import Scene
+
+__all__ = ["SceneJudge", "SimulatedOperator"]
+
+Cell = tuple[int, int]
+
+
+class SceneJudge:
+    """The truth of one scene, for the rewards of training and for evaluation."""
+
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+
+    def is_victim(self, cell: Cell) -> bool:
+        """Whether a person lies in ``cell``."""
+        return self.scene.kind(*cell).is_victim
+
+    def exit_outcome(self, belief: BeliefMap, tagged: list[Tag]) -> tuple[bool, bool]:
+        """(the scene is fully explored by SCENES.md's rule, every victim is tagged)."""
+        coverage = measure_coverage(self.scene, visited=belief.visited, classified=belief.classified)
+        found = {t.cell for t in tagged}
+        return coverage.fully_explored, set(self.scene.victims) <= found
+
+
+class SimulatedOperator:
+    """Answers prompts and drives take-overs from the truth of ``scene``."""
+
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+        self.answers = 0
+        self.moves = 0
+
+    def answer(self, prompt: Prompt, belief: BeliefMap, pose: Pose) -> PromptResponse:
+        """The answer a careful operator would give."""
+        self.answers += 1
+        if prompt.kind is PromptKind.VICTIM:
+            assert prompt.cell is not None
+            return (
+                PromptResponse.TAG
+                if self.scene.kind(*prompt.cell).is_victim
+                else PromptResponse.REJECT
+            )
+        if prompt.kind is PromptKind.TAKEOVER:
+            return PromptResponse.TAKE_CONTROL
+        plan = nearest_frontier_plan(belief.grid, pose)
+        if plan is None:
+            return PromptResponse(pose.heading.name)
+        tx, ty = plan.target.cell
+        east, north = tx - pose.x, pose.y - ty
+        if abs(east) > abs(north):
+            heading = Heading.E if east > 0 else Heading.W
+        else:
+            heading = Heading.N if north > 0 else Heading.S
+        return PromptResponse(heading.name)
+
+    def drive(self, belief: BeliefMap, pose: Pose, planned: Action | None) -> Action:
+        """The operator's next move during a take-over: the robot's planned step if it is
+        safe, else a turn towards open floor."""
+        self.moves += 1
+        if planned in (Action.FORWARD, Action.BACKWARD):
+            x, y = pose.ahead(1 if planned is Action.FORWARD else -1)
+            if self.scene.kind(x, y).passable:
+                return planned
+        elif planned is not None and planned is not Action.STOP:
+            return planned
+        ax, ay = pose.ahead()
+        if self.scene.kind(ax, ay).passable:
+            return Action.FORWARD
+        return Action.ROTATE_RIGHT

@@ -1,0 +1,141 @@
+"""Victim candidates: where the heat the thermal camera sees comes from, and what became of it.
+
+Each frame's thermal image gives ``p = f(h, s)`` and the bearing of the human-band heat
+(``victims.estimate_victim``). The tracker turns that into a *candidate cell*: walking from
+the robot along the bearing, the first cell the belief does not know to be passable (unknown,
+an unknown obstacle, rubble — a person lying on the floor reads as a non-climbable mound) up
+to ``max_range`` cells away. The robot judges a candidate only from the best view, standing
+next to it and facing it (``adjacent``): there the heat fills the image and the depth sensor
+sees the same cell. From there ``p`` above the tag threshold tags, below the dismiss
+threshold dismisses, in between asks the operator (``victims.call``).
+
+A cell that was tagged, rejected or dismissed never becomes a candidate again: no victim is
+tagged twice.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from server.deliberation.belief import BeliefMap
+from server.deliberation.cells import PASSABLE, CellBelief
+from server.deliberation.victims import HeatEstimate, VictimCall, VictimParams, call
+from sim.geometry import Pose
+
+__all__ = ["Candidate", "VictimTracker"]
+
+Cell = tuple[int, int]
+
+
+@dataclass(slots=True)
+class Candidate:
+    """A cell that may hold a victim. ``p`` is the latest estimate from the best view seen
+    so far: adjacent views replace far ones, never the other way round."""
+
+    cell: Cell
+    p: float
+    adjacent_p: float | None = None
+    """``p`` seen while standing next to the cell and facing it, ``None`` before that."""
+    frames: int = 1
+
+    @property
+    def judged(self) -> bool:
+        """Whether the robot has seen it from the best view."""
+        return self.adjacent_p is not None
+
+
+class VictimTracker:
+    """Candidates found in thermal images, and the cells already decided.
+
+    ``max_range`` (cells) bounds how far along the heat's bearing a candidate is placed: 3,
+    about where the simulated (and a real 32 × 24) thermal camera's human region shrinks to
+    a few pixels and the bearing error spans more than a cell.
+    """
+
+    def __init__(self, params: VictimParams | None = None, *, max_range: int = 3) -> None:
+        if max_range < 1:
+            raise ValueError(f"max_range = {max_range!r}: must be at least 1 cell")
+        self.params = params or VictimParams()
+        self.max_range = max_range
+        self.candidates: dict[Cell, Candidate] = {}
+        self.decided: dict[Cell, str] = {}
+        """Cells done with, and how: ``"tagged"``, ``"rejected"`` or ``"dismissed"``."""
+        self.last: HeatEstimate | None = None
+
+    def locate(self, belief: BeliefMap, pose: Pose, heat: HeatEstimate) -> Cell | None:
+        """The cell the heat comes from, walking along its bearing; ``None`` if none fits."""
+        if not heat.human or heat.bearing_rad is None:
+            return None
+        # Heading vector in grid terms (x east, y south) turned left by the bearing.
+        fx, fy = pose.heading.dx, pose.heading.dy
+        lx, ly = fy, -fx
+        c, s = math.cos(heat.bearing_rad), math.sin(heat.bearing_rad)
+        dx, dy = c * fx + s * lx, c * fy + s * ly
+        previous: Cell | None = None
+        for k in range(1, self.max_range + 1):
+            cell = (pose.x + round(k * dx), pose.y + round(k * dy))
+            if cell == previous:
+                continue
+            previous = cell
+            if not belief.in_bounds(*cell):
+                return None
+            belief_here = belief.grid[cell[1], cell[0]]
+            if belief_here == CellBelief.DROP:
+                continue  # a hole holds nobody: the heat comes from beyond it
+            if not PASSABLE[belief_here]:
+                return cell
+        return None
+
+    def observe(self, belief: BeliefMap, pose: Pose, heat: HeatEstimate) -> Candidate | None:
+        """Fold one frame's heat estimate in; returns the candidate it concerns, if any."""
+        self.last = heat
+        ahead = pose.ahead()
+        # Candidates the map now knows to be passable were a misplaced guess: drop them.
+        for cell in [c for c in self.candidates if PASSABLE[belief.grid[c[1], c[0]]]]:
+            del self.candidates[cell]
+        facing = self.candidates.get(ahead)
+        cell = self.locate(belief, pose, heat)
+        if facing is not None and cell != ahead:
+            # The best view shows no human heat coming from that cell: nothing there.
+            facing.adjacent_p = 0.0
+            facing.p = 0.0
+            if cell is None:
+                return facing
+        if cell is None or cell in self.decided:
+            return None
+        if belief.grid[cell[1], cell[0]] == CellBelief.VICTIM:
+            return None
+        adjacent = cell == ahead
+        candidate = self.candidates.get(cell)
+        if candidate is None:
+            candidate = Candidate(cell, heat.p)
+            self.candidates[cell] = candidate
+        else:
+            candidate.frames += 1
+        if adjacent:
+            candidate.adjacent_p = heat.p
+            candidate.p = heat.p
+        elif not candidate.judged:
+            candidate.p = max(candidate.p, heat.p)
+        return candidate
+
+    def ranked(self, pose: Pose) -> list[Candidate]:
+        """The open candidates, nearest first (Manhattan), ties by cell order."""
+        return sorted(
+            self.candidates.values(),
+            key=lambda c: (abs(c.cell[0] - pose.x) + abs(c.cell[1] - pose.y), c.cell),
+        )
+
+    def verdict(self, candidate: Candidate) -> VictimCall | None:
+        """The rule's call on a candidate judged from the best view, else ``None``."""
+        if candidate.adjacent_p is None:
+            return None
+        return call(candidate.adjacent_p, self.params)
+
+    def decide(self, cell: Cell, how: str) -> None:
+        """Close a candidate: ``"tagged"``, ``"rejected"`` or ``"dismissed"``."""
+        if how not in ("tagged", "rejected", "dismissed"):
+            raise ValueError(f"how = {how!r}: expected tagged, rejected or dismissed")
+        self.candidates.pop(cell, None)
+        self.decided[cell] = how
