@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
 from robot_bridge.commands import robot_check, robot_emulator
+from server.errors import ConsoleError
 from sim import SceneFormatError, SimError, load_scene, resolve_scene
 
 app = typer.Typer(
@@ -138,6 +139,72 @@ def sim_demo(
     except SimError as error:
         raise _fail(error) from None
     out.print(f"Wrote {sum(len(s.files) for s in stops)} PNGs to {out_dir}/")
+
+
+@app.command("serve")
+def serve(
+    host: Annotated[
+        str | None, typer.Option(help="Bind address (default 127.0.0.1: this machine only).")
+    ] = None,
+    http_port: Annotated[int | None, typer.Option(help="REST and WebSocket port (8000).")] = None,
+    viser_port: Annotated[int | None, typer.Option(help="The viser console's port (8080).")] = None,
+    bridge: Annotated[
+        str | None, typer.Option(help="sim (the simulator) or serial (a real robot).")
+    ] = None,
+    port: Annotated[
+        str | None, typer.Option(help="The serial robot's device (with --bridge serial).")
+    ] = None,
+    baud: Annotated[int | None, typer.Option(help="Serial baud rate (115200).")] = None,
+    scene: Annotated[
+        str | None, typer.Option(help="A shipped scene (A, B, C) or a scene file (A).")
+    ] = None,
+    start: Annotated[int | None, typer.Option(help="Index of the scene's start (0).")] = None,
+    mode: Annotated[
+        str | None, typer.Option(help="teleop, semi_auto or autonomous (semi_auto).")
+    ] = None,
+    speed: Annotated[
+        str | None, typer.Option(help="Simulator speed: a factor of real time, or max (1.0).")
+    ] = None,
+    database: Annotated[
+        Path | None, typer.Option(help="The study recorder's SQLite file (data/console.sqlite).")
+    ] = None,
+    seed: Annotated[int | None, typer.Option(help="Seed of the simulator and controller.")] = None,
+    brain: Annotated[
+        str | None, typer.Option(help="The controller's chooser: maxq or frontier (maxq).")
+    ] = None,
+) -> None:
+    """Run the console: REST + WebSockets (and the viser console's port); Ctrl-C stops it."""
+    import pydantic
+
+    from server.serve import run_server
+    from server.settings import Settings
+
+    given: dict[str, Any] = {
+        "host": host,
+        "http_port": http_port,
+        "viser_port": viser_port,
+        "bridge": bridge,
+        "serial_port": port,
+        "baud": baud,
+        "scene": scene,
+        "start": start,
+        "mode": mode,
+        "speed": speed,
+        "database": database,
+        "seed": seed,
+        "brain": brain,
+    }
+    try:
+        settings = Settings(**{k: v for k, v in given.items() if v is not None})
+    except pydantic.ValidationError as error:
+        faults = "; ".join(
+            f"--{str(e['loc'][0]).replace('_', '-')}: {e['msg']}" for e in error.errors()
+        )
+        raise _fail(ValueError(faults)) from None
+    try:
+        run_server(settings, out=out, err=err)
+    except ConsoleError as error:
+        raise _fail(error) from None
 
 
 def main() -> None:

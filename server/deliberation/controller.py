@@ -160,7 +160,7 @@ class Controller:
         self.victim_params = victim_params or VictimParams()
         if not 0.0 <= autonomous_tag_p <= 1.0:
             raise ValueError(f"autonomous_tag_p = {autonomous_tag_p!r}: must lie in [0, 1]")
-        self.tracker = VictimTracker(self.victim_params)
+        self.tracker = VictimTracker(self.victim_params, cell_m=cell_m)
         if brain is None:
             from server.deliberation.maxq.agent import MaxQAgent
             from server.deliberation.maxq.learner import MaxQTables
@@ -210,6 +210,8 @@ class Controller:
         self._pending: tuple[Action, NavState, Pose] | None = None
         self._leaf: Node | None = None
         self._candidate: Candidate | None = None
+        self._demo: tuple[Primitive, NavState, float] | None = None
+        self._last_translated = True
         self.on_event: Callable[[str, dict[str, Any]], None] | None = None
         """Optional hook the runtime may set: called with (kind, details) on tags,
         dismissals, hand-overs and target changes (no I/O here: the hook does it)."""
@@ -275,7 +277,16 @@ class Controller:
         self.pose = frame.pose
         self.frame = frame
         heat = estimate_victim(frame.thermal_k, params=self.victim_params)
-        self.tracker.observe(self.belief, frame.pose, heat)
+        self.tracker.observe_frame(self.belief, frame.pose, heat, frame.thermal_k)
+        if self._demo is not None:
+            primitive, before, reward = self._demo
+            self._demo = None
+            if self.brain.learning and not self.done:
+                self.suggestion()
+                after = nav_state(
+                    self.belief, frame.pose, self.plan, self._stuck >= self.stuck_after
+                )
+                self.brain.demonstrate(primitive, before, reward, after)
         return changed
 
     # -- deciding -----------------------------------------------------------------------------
@@ -356,7 +367,7 @@ class Controller:
                 cell=None if self.pose is None else (self.pose.x, self.pose.y),
             )
         self._prompt = prompt
-        self.brain.reward(self.rewards.human_cost, 0)
+        self._give(self.rewards.human_cost, 0)
         self._emit("prompt", {"id": prompt.id, "kind": prompt.kind.value})
         return prompt
 
@@ -371,7 +382,7 @@ class Controller:
         self.tracker.decide(cell, "tagged")
         self.tagged.append(tag)
         right = self.judge.is_victim(cell) if self.judge is not None else True
-        self.brain.reward(
+        self._give(
             self.rewards.tag_correct if (right and new) else self.rewards.tag_wrong,
             0 if by_operator else 1,
         )
@@ -388,7 +399,7 @@ class Controller:
         reward = self.rewards.exit_explored if explored else self.rewards.exit_early
         if explored and found:
             reward += self.rewards.task_complete
-        self.brain.reward(reward, 1)
+        self._give(reward, 1)
         self.brain.end_episode()
         self.exit_reason = (
             "nothing left to explore" if explored else "exited with unexplored cells left"
@@ -412,9 +423,14 @@ class Controller:
             raise ValueError(f"feedback for {action} but the controller decided {decided}")
         self._pending = None
         reward = self._outcome(action, result, nav, before)
-        self.brain.reward(reward, 1)
+        self._give(reward, 1)
         if result is MoveResult.FELL:
             self.end()
+
+    def _give(self, value: float, steps: int) -> None:
+        """Credit the brain's running leaf, and add to the run's total reward."""
+        self.total_reward += value
+        self.brain.reward(value, steps)
 
     def _outcome(self, action: Action, result: MoveResult, nav: NavState, before: Pose) -> float:
         entered_new = False
@@ -436,9 +452,10 @@ class Controller:
                 desired=nav.desired(action),
                 ahead_blocked=int(nav.ahead) == 2,
                 entered_new=entered_new,
+                after_translation=self._last_translated,
             )
         )
-        self.total_reward += reward
+        self._last_translated = action in _MOVES and result is MoveResult.DONE
         return reward
 
     def learn_from_operator(self, action: Action, result: MoveResult) -> None:
@@ -451,20 +468,10 @@ class Controller:
         nav = nav_state(self.belief, before, plan, self._stuck >= self.stuck_after)
         reward = self._outcome(action, result, nav, before)
         self.operator_moves += 1
-        after_pose = before
-        if result is MoveResult.DONE:
-            if action in _MOVES:
-                x, y = before.ahead(1 if action is Action.FORWARD else -1)
-                after_pose = before.moved(x, y)
-            else:
-                h = before.heading.left() if action is Action.ROTATE_LEFT else before.heading
-                if action is Action.ROTATE_RIGHT:
-                    h = before.heading.right()
-                after_pose = before.turned(h)
-        after = nav_state(self.belief, after_pose, None, self._stuck >= self.stuck_after)
-        self.brain.demonstrate(_PRIMITIVE_OF[action], nav, reward, after)
+        # Navigate learns from the move once the next frame shows where it led (observe).
+        self._demo = (_PRIMITIVE_OF[action], nav, reward)
         if self._operator_driving:
-            self.brain.reward(reward, 1)
+            self._give(reward + self.rewards.operator_step, 1)
             if action in _MOVES and result is MoveResult.DONE:
                 self._operator_driving = False  # the operator's move succeeded: back to us
                 self._emit("control_back", {})
@@ -506,6 +513,24 @@ class Controller:
             self._emit("takeover", {})
         else:
             self._stuck = 0  # the operator says: try again yourself
+
+    def suggestion(self) -> Action | None:
+        """The robot's next planned step from where it stands now (for an operator who
+        drives after a take-over): towards the candidate, else the exploration target."""
+        if self.pose is None or self.done:
+            return None
+        cand, plan = self._active_candidate()
+        if cand is None:
+            plan = self._plan_explore()
+        self.plan = plan
+        return None if plan is None else plan.action
+
+    def goal(self) -> Cell | None:
+        """The cell the robot is heading for: the candidate it approaches, else its
+        exploration target (what an operator who takes over drives towards)."""
+        if self._candidate is not None:
+            return self._candidate.cell
+        return self._target
 
     def operator_tag(self) -> Tag | None:
         """The operator tags the cell the robot faces (teleop); ``None`` if it is already

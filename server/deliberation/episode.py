@@ -101,16 +101,19 @@ def run_episode(
     controller.observe(frame_of(sensors, world, clock))
     exited = False
     idle = 0
+    goal: tuple[int, int] | None = None
     while world.steps < max_steps and not world.fallen:
         clock += 1.0
         if controller.operator_driving:
             assert controller.pose is not None
-            planned = None if controller.plan is None else controller.plan.action
-            action = operator.drive(controller.belief, controller.pose, planned)
+            if goal is None:
+                goal = controller.goal()
+            action = operator.drive(controller.belief, controller.pose, goal)
             result = _RESULT_OF[world.step(_MOVE_OF[action]).outcome]
             controller.learn_from_operator(action, result)
             controller.observe(frame_of(sensors, world, clock))
             continue
+        goal = None
         decision = controller.decide()
         if decision is None:
             if controller.pending_prompt is None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 from robot_bridge.types import Action
 from server.deliberation.belief import BeliefMap
 from server.deliberation.decisions import Prompt, PromptKind, PromptResponse, Tag
-from server.deliberation.frontier import nearest_frontier_plan
+from server.deliberation.frontier import nearest_frontier_plan, plan_to
 from sim.coverage import measure_coverage
 from sim.geometry import Heading, Pose
 from sim.scene import Scene
@@ -69,17 +69,26 @@ class SimulatedOperator:
             heading = Heading.N if north > 0 else Heading.S
         return PromptResponse(heading.name)
 
-    def drive(self, belief: BeliefMap, pose: Pose, planned: Action | None) -> Action:
-        """The operator's next move during a take-over: the robot's planned step if it is
-        safe, else a turn towards open floor."""
+    def drive(self, belief: BeliefMap, pose: Pose, goal: Cell | None) -> Action:
+        """The operator's next move during a take-over: towards ``goal`` (the cell the robot
+        was heading for, fixed when the take-over began) over the map, never into a cell it
+        can see it may not enter; straight ahead or a right turn when the map offers no way."""
         self.moves += 1
+        planned: Action | None = None
+        if goal is not None and belief.in_bounds(*goal):
+            plan = plan_to(belief.grid, pose, enter=[goal], face=[goal])
+            planned = None if plan is None else plan.action
         if planned in (Action.FORWARD, Action.BACKWARD):
             x, y = pose.ahead(1 if planned is Action.FORWARD else -1)
             if self.scene.kind(x, y).passable:
                 return planned
-        elif planned is not None and planned is not Action.STOP:
+        elif planned is not None:
             return planned
+        # At the goal already (or no way to it): make a move that gets the robot going.
         ax, ay = pose.ahead()
         if self.scene.kind(ax, ay).passable:
             return Action.FORWARD
+        bx, by = pose.ahead(-1)
+        if self.scene.kind(bx, by).passable:
+            return Action.BACKWARD
         return Action.ROTATE_RIGHT

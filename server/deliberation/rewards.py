@@ -26,19 +26,26 @@ class Rewards:
     ``collision`` −20, ``move_visited`` −1 (NG: into an already visited cell).
 
     Ours:
-        move_new_other: +5 — into an unvisited cell but not the desired one: it still
-            explores, so it is worth more than a revisit, less than following D_E.
-        move_visited_other: −3 — into a visited cell off the desired direction: a wasted
-            step, worse than the revisit the plan asked for (−1).
-        turn_desired: +5 — a rotation towards D_E with a free cell ahead: needed to follow
-            the plan, worth less than the move it enables (+15) so turning is never a goal.
-        turn_other: −5 — a rotation away from D_E: as bad as undoing a useful turn.
+        progress: 5 — every completed move earns +5 when it is the planner's next step
+            towards the target and −5 when it is not (potential-based shaping on the plan's
+            length, Ng et al. 1999: along any loop back to the same place the steps away
+            outnumber or equal the steps towards, so no loop pays and the optimal policy is
+            unchanged). Added to the paper's events: into a new cell the desired way
+            15 + 5 = 20, a revisit the desired way −1 + 5 = 4, a revisit another way −6.
         stuck: −2 — the wheels slipped on climbable rubble: a step lost, not the robot's
             fault, so milder than a collision; repeated slips hand over to the operator.
         fell: −100 — over a drop: the robot is lost, as bad as the whole task is good.
         human_cost: −3 — each time the robot asks the operator (a prompt): operators'
             attention is the scarce resource of a semi-autonomous robot, so asking must be
             worth it; smaller than a wrong tag (−10) so that asking beats guessing.
+        operator_step: −4 — each move the operator makes during a take-over, on top of
+            what the move itself earns: driving for the robot costs the operator more than
+            a revisit costs the robot (−1), so a take-over pays only where the robot's own
+            moves fail.
+
+    "Avoid an obstacle" (+10) is earned by the turn towards the plan's next cell that the
+    robot makes when it has just arrived in a cell and faces something it may not enter;
+    only then, so that turning to an obstacle and away again does not pay.
     """
 
     task_complete: float = 100.0
@@ -50,13 +57,11 @@ class Rewards:
     avoid_obstacle: float = 10.0
     collision: float = -20.0
     move_visited: float = -1.0
-    move_new_other: float = 5.0
-    move_visited_other: float = -3.0
-    turn_desired: float = 5.0
-    turn_other: float = -5.0
+    progress: float = 5.0
     stuck: float = -2.0
     fell: float = -100.0
     human_cost: float = -3.0
+    operator_step: float = -4.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -77,13 +82,13 @@ class Rewards:
             return self.stuck
         if result is not MoveResult.DONE:
             return 0.0  # stopped by the operator or an e-stop: nobody's move
+        shaping = self.progress if outcome.desired else -self.progress
         if action in (Action.ROTATE_LEFT, Action.ROTATE_RIGHT):
-            if not outcome.desired:
-                return self.turn_other
-            return self.avoid_obstacle if outcome.ahead_blocked else self.turn_desired
+            avoid = outcome.desired and outcome.ahead_blocked and outcome.after_translation
+            return shaping + (self.avoid_obstacle if avoid else 0.0)
         if outcome.entered_new:
-            return self.move_new_desired if outcome.desired else self.move_new_other
-        return self.move_visited if outcome.desired else self.move_visited_other
+            return shaping + (self.move_new_desired if outcome.desired else 0.0)
+        return shaping + self.move_visited
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,7 +98,8 @@ class NavigateOutcome:
     ``desired``: the move went the way D_E asked (the planner's next step: forward when the
     next cell is ahead, a turn towards it, backward when it is behind);
     ``ahead_blocked``: the cell ahead was not passable when the move was chosen;
-    ``entered_new``: the move took the robot into a cell it had never stood in.
+    ``entered_new``: the move took the robot into a cell it had never stood in;
+    ``after_translation``: the move before this one took the robot into its cell.
     """
 
     action: Action
@@ -101,3 +107,4 @@ class NavigateOutcome:
     desired: bool
     ahead_blocked: bool
     entered_new: bool
+    after_translation: bool = False

@@ -62,12 +62,14 @@ class NavState:
         d = self.direction
         if action is Action.FORWARD:
             return d is RelDir.AHEAD
+        # Behind: backing up is the one-step way when the cell behind is free; else the
+        # robot turns round (either way) first.
         if action is Action.BACKWARD:
-            return d is RelDir.BEHIND
+            return d is RelDir.BEHIND and self.behind_free
         if action is Action.ROTATE_LEFT:
-            return d in (RelDir.LEFT, RelDir.BEHIND)
+            return d is RelDir.LEFT or (d is RelDir.BEHIND and not self.behind_free)
         if action is Action.ROTATE_RIGHT:
-            return d in (RelDir.RIGHT, RelDir.BEHIND)
+            return d is RelDir.RIGHT or (d is RelDir.BEHIND and not self.behind_free)
         return False
 
 

@@ -18,6 +18,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from server.deliberation.belief import BeliefMap
 from server.deliberation.cells import PASSABLE, CellBelief
 from server.deliberation.victims import HeatEstimate, VictimCall, VictimParams, call
@@ -53,19 +55,72 @@ class VictimTracker:
     a few pixels and the bearing error spans more than a cell.
     """
 
-    def __init__(self, params: VictimParams | None = None, *, max_range: int = 3) -> None:
+    def __init__(
+        self,
+        params: VictimParams | None = None,
+        *,
+        max_range: int = 3,
+        camera_height_m: float = 0.35,
+        front_offset_m: float = 0.2,
+        cell_m: float = 0.9165,
+    ) -> None:
         if max_range < 1:
             raise ValueError(f"max_range = {max_range!r}: must be at least 1 cell")
+        if not camera_height_m > 0:
+            raise ValueError(f"camera_height_m = {camera_height_m!r}: must be > 0")
+        if not cell_m > 0:
+            raise ValueError(f"cell_m = {cell_m!r}: must be > 0")
         self.params = params or VictimParams()
         self.max_range = max_range
+        self.camera_height_m = camera_height_m
+        self.front_offset_m = front_offset_m
+        self.cell_m = cell_m
         self.candidates: dict[Cell, Candidate] = {}
         self.decided: dict[Cell, str] = {}
         """Cells done with, and how: ``"tagged"``, ``"rejected"`` or ``"dismissed"``."""
         self.last: HeatEstimate | None = None
+        self._thermal: np.ndarray | None = None
+
+    def range_cells(self, thermal_k: np.ndarray, heat: HeatEstimate) -> float:
+        """How far the heat source is, in cells, from the image row of its lowest point.
+
+        A person lies on the floor, so the heat region's lowest pixel looks down at the
+        floor where the body begins: at a depression angle ``a`` below the horizon, that is
+        ``camera_height / tan(a)`` metres ahead (the flat-floor range of a camera at a known
+        height, ``camera_height_m``, 0.35 m on the reference robot and in the simulator).
+        The body's near edge lies ``front_offset_m`` (0.2 m) before its cell's centre. A
+        region that reaches the bottom row is nearer than the image shows: adjacent, 1.
+        """
+        rows, cols = thermal_k.shape
+        low, high = self.params.human_low_k, self.params.human_high_k
+        mask = (thermal_k >= low) & (thermal_k <= high)
+        assert heat.column is not None
+        c = int(round(heat.column))
+        band = mask[:, max(0, c - 3) : c + 4]
+        hit_rows = np.nonzero(band.any(axis=1))[0]
+        if hit_rows.size == 0:
+            return 1.0
+        bottom = int(hit_rows.max())
+        if bottom >= rows - 1:
+            return 1.0
+        half_h = math.radians(self.params.fov_deg) / 2
+        half_v = math.atan(math.tan(half_h) * rows / cols)
+        # The lower edge of the lowest warm row, as a depression angle below the horizon.
+        angle = -(half_v - (bottom + 1) * (2 * half_v / rows))
+        if angle <= 0:
+            return float(self.max_range + 1)
+        metres = self.camera_height_m / math.tan(angle) + self.front_offset_m
+        return max(1.0, metres / self.cell_m)
 
     def locate(self, belief: BeliefMap, pose: Pose, heat: HeatEstimate) -> Cell | None:
-        """The cell the heat comes from, walking along its bearing; ``None`` if none fits."""
+        """The cell the heat comes from: along its bearing, at the range its lowest point
+        gives (``range_cells``), the first cell from half a cell before that range on that
+        the belief does not know to be passable; ``None`` if none fits within
+        ``max_range``."""
         if not heat.human or heat.bearing_rad is None:
+            return None
+        distance = 1.0 if self._thermal is None else self.range_cells(self._thermal, heat)
+        if distance > self.max_range + 0.5:
             return None
         # Heading vector in grid terms (x east, y south) turned left by the bearing.
         fx, fy = pose.heading.dx, pose.heading.dy
@@ -73,10 +128,15 @@ class VictimTracker:
         c, s = math.cos(heat.bearing_rad), math.sin(heat.bearing_rad)
         dx, dy = c * fx + s * lx, c * fy + s * ly
         previous: Cell | None = None
-        for k in range(1, self.max_range + 1):
-            cell = (pose.x + round(k * dx), pose.y + round(k * dy))
-            if cell == previous:
+        ahead = pose.ahead()
+        k = max(1.0, distance - 0.5)
+        while k <= self.max_range + 0.5:
+            cell = (pose.x + math.floor(k * dx + 0.5), pose.y + math.floor(k * dy + 0.5))
+            k += 0.25
+            if cell == previous or cell == (pose.x, pose.y):
                 continue
+            if cell == ahead and distance > 1.0:
+                continue  # heat that does not reach the bottom row lies beyond the next cell
             previous = cell
             if not belief.in_bounds(*cell):
                 return None
@@ -86,6 +146,16 @@ class VictimTracker:
             if not PASSABLE[belief_here]:
                 return cell
         return None
+
+    def observe_frame(
+        self, belief: BeliefMap, pose: Pose, heat: HeatEstimate, thermal_k: np.ndarray
+    ) -> Candidate | None:
+        """``observe`` with the thermal image the estimate came from (for its range)."""
+        self._thermal = thermal_k
+        try:
+            return self.observe(belief, pose, heat)
+        finally:
+            self._thermal = None
 
     def observe(self, belief: BeliefMap, pose: Pose, heat: HeatEstimate) -> Candidate | None:
         """Fold one frame's heat estimate in; returns the candidate it concerns, if any."""

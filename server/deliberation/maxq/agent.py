@@ -216,7 +216,7 @@ class MaxQAgent:
         s, s2 = space.index(before.values()), space.index(after.values())
         alpha = self.alpha
         self.tables.learn_leaf(primitive, s, reward, alpha)
-        after_states = {Task.NAVIGATE: s2}
+        after_states = {Task.NAVIGATE: s2, Task.HUMAN_NAVIGATE: s2}
         self.tables.learn_completion(Task.NAVIGATE, s, primitive, after_states, 1, alpha)
 
     def end_episode(self) -> None:
@@ -269,6 +269,11 @@ class MaxQAgent:
             if terminated(frame.task, s, frame.identifying):
                 self._end_frames(depth, s)
                 return
+        # Navigate is one step of local navigation: it ends with its leaf (the paper's
+        # "move to the next cell in direction D_E"; the parent decides again).
+        if self.stack[-1].task is Task.NAVIGATE:
+            self._end_frames(len(self.stack) - 1, s)
+            return
         # Nothing ended: the top task's leaf completed; learn its completion.
         top = self.stack[-1]
         if self.learning and top.child is not None:

@@ -1,0 +1,108 @@
+"""The FastAPI app factory: it only assembles (routers, error replies, the lifespan)."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import AsyncIterator, Callable
+
+from fastapi import FastAPI, Request
+from fastapi.exception_handlers import http_exception_handler
+from fastapi.responses import JSONResponse, Response
+from starlette.exceptions import HTTPException
+from starlette.routing import Route
+
+from server.api import ws
+from server.api.routes import bridge, config, estop, mode, protocol, scene, status
+from server.errors import (
+    AuthError,
+    ConsoleError,
+    ControlError,
+    NotPermittedError,
+    RobotSetupError,
+)
+from server.runtime import Runtime
+from server.settings import Settings, Tokens, resolve_tokens
+
+__all__ = ["create_app"]
+
+_STATUS: list[tuple[type[ConsoleError], int]] = [
+    (AuthError, 401),
+    (NotPermittedError, 403),
+    (RobotSetupError, 404),
+    (ControlError, 409),
+    (ConsoleError, 409),
+]
+
+
+def _status_of(error: ConsoleError) -> int:
+    return next(code for kind, code in _STATUS if isinstance(error, kind))
+
+
+def create_app(
+    settings: Settings,
+    runtime_factory: Callable[[], Runtime],
+    *,
+    tokens: Tokens | None = None,
+) -> FastAPI:
+    """The console's ASGI app. ``runtime_factory`` builds the runtime inside the lifespan
+    (the event loop's own); the lifespan starts it, and on shutdown stops the robot first."""
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        runtime = runtime_factory()
+        await runtime.start()
+        app.state.runtime = runtime
+        try:
+            yield
+        finally:
+            await runtime.close()
+
+    app = FastAPI(
+        title="USAR HRI console",
+        version="0.1.0",
+        summary="REST and WebSocket backend of a semi-autonomous rescue robot's console.",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.tokens = tokens or resolve_tokens(settings)
+
+    @app.exception_handler(ConsoleError)
+    async def console_error(_request: Request, error: ConsoleError) -> JSONResponse:
+        status = _status_of(error)
+        headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
+        return JSONResponse({"code": error.code, "detail": str(error)}, status, headers=headers)
+
+    @app.exception_handler(HTTPException)
+    async def http_error(request: Request, error: HTTPException) -> Response:
+        if error.status_code == 405:
+            # Starlette lists only the first matching route's methods; a resource here has
+            # one route per method, so name them all (RFC 9110: Allow lists every one).
+            path = request.url.path
+            allowed = sorted(
+                {
+                    method
+                    for route in app.routes
+                    if isinstance(route, Route) and route.path_regex.match(path)
+                    for method in route.methods or ()
+                }
+            )
+            return JSONResponse(
+                {
+                    "code": "method_not_allowed",
+                    "detail": f"{request.method} {path}: use " + ", ".join(allowed),
+                },
+                405,
+                headers={"Allow": ", ".join(allowed)},
+            )
+        if error.status_code in (204, 304):
+            return await http_exception_handler(request, error)
+        return JSONResponse(
+            {"code": f"http_{error.status_code}", "detail": str(error.detail)},
+            error.status_code,
+            headers=error.headers,
+        )
+
+    for router in (status, config, mode, bridge, estop, scene, protocol):
+        app.include_router(router.router, prefix="/api")
+    app.include_router(ws.router)
+    return app

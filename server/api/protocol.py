@@ -1,0 +1,447 @@
+"""The operator WebSocket protocol (``/ws/operator``, ``/ws/observer``): every message a
+pydantic model, client and server messages each a union discriminated by ``type``.
+
+JSON text frames only. Every client message may carry an ``id`` (an integer the client
+picks); the server's ``ack``, ``error`` and ``pong`` replies echo it. The JSON Schema of both
+directions is served at ``/api/ws-schema``; ``docs/operator-protocol.md`` explains it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter
+
+from server.deliberation.cells import CellBelief
+from server.deliberation.decisions import Prompt
+from server.events import (
+    Event,
+    FrameSensed,
+    MapChanged,
+    PromptClosed,
+    PromptOpened,
+    StateSnapshot,
+)
+from sim.geometry import Pose
+
+__all__ = [
+    "CLIENT_MESSAGE",
+    "PROTOCOL_VERSION",
+    "SERVER_MESSAGE",
+    "ClientMessage",
+    "Count",
+    "Number",
+    "ServerMessage",
+    "encode_event",
+    "map_message",
+    "prompt_message",
+    "ws_schema",
+]
+
+PROTOCOL_VERSION = 1
+
+TeleopAction = Literal["forward", "backward", "rotate_left", "rotate_right", "stop"]
+ModeName = Literal["teleop", "semi_auto", "autonomous"]
+Answer = Literal["tag", "reject", "N", "E", "S", "W", "take_control"]
+
+
+def _not_bool(value: Any) -> Any:
+    # JSON true/false are not numbers, though pydantic's lax mode would read them as 1/0.
+    if isinstance(value, bool):
+        raise ValueError(f"{value!r} is a boolean, not a number")
+    return value
+
+
+Number = Annotated[float, BeforeValidator(_not_bool)]
+"""A JSON number (an integer written 3.0 is fine; ``true`` is not)."""
+Count = Annotated[int, BeforeValidator(_not_bool)]
+"""A JSON integer (``3.0`` is fine; ``true`` is not)."""
+Weight = Annotated[Number, Field(gt=0, allow_inf_nan=False, le=1e6)]
+
+
+class _Message(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class _Request(_Message):
+    id: Count | None = Field(
+        None, ge=0, le=2**53, description="Chosen by the client; echoed in ack/error/pong."
+    )
+
+
+# -- client → server ------------------------------------------------------------------------
+class Hello(_Request):
+    """Introduce the client (shown to the other operators and in the session log)."""
+
+    type: Literal["hello"]
+    client: str = Field(min_length=1, max_length=80)
+    version: str = Field("", max_length=40)
+
+
+class Teleop(_Request):
+    """Drive one step (a cell forward or back, a 90° turn) or ``stop`` now. Needs control."""
+
+    type: Literal["teleop"]
+    action: TeleopAction
+
+
+class TagVictim(_Request):
+    """Tag a victim in the cell the robot faces (teleop, or while driving after a takeover)."""
+
+    type: Literal["tag"]
+
+
+class TakeControl(_Request):
+    """Take driving control (refused while another operator holds it, unless experimenter)."""
+
+    type: Literal["take_control"]
+
+
+class ReleaseControl(_Request):
+    """Let go of driving control (a step under way stops)."""
+
+    type: Literal["release_control"]
+
+
+class PromptResponseMessage(_Request):
+    """Answer an open prompt once: ``tag``/``reject`` (victim), ``N``/``E``/``S``/``W``
+    (direction), ``take_control``/``reject`` (takeover)."""
+
+    type: Literal["prompt_response"]
+    prompt_id: Count = Field(ge=0, le=2**53)
+    response: Answer
+
+
+class SetMode(_Request):
+    """Switch the mode (needs control, or the experimenter role)."""
+
+    type: Literal["set_mode"]
+    mode: ModeName
+
+
+class SetWeights(_Request):
+    """Set the exploration weights w_l (terrain, eq. 8), w_p (neighbours, eq. 9), w_q (travel,
+    eq. 10); each positive and finite."""
+
+    type: Literal["set_weights"]
+    w_l: Weight
+    w_p: Weight
+    w_q: Weight
+
+
+class EStop(_Request):
+    """Emergency stop: latched until an operator or experimenter resets it. Any client."""
+
+    type: Literal["estop"]
+
+
+class ResetEStop(_Request):
+    """Clear the e-stop latch (operator or experimenter)."""
+
+    type: Literal["reset_estop"]
+
+
+class Ping(_Request):
+    """Keep the link alive (the driving client: at least every 200 ms while a step runs)."""
+
+    type: Literal["ping"]
+
+
+ClientMessage = Annotated[
+    Hello
+    | Teleop
+    | TagVictim
+    | TakeControl
+    | ReleaseControl
+    | PromptResponseMessage
+    | SetMode
+    | SetWeights
+    | EStop
+    | ResetEStop
+    | Ping,
+    Field(discriminator="type"),
+]
+CLIENT_MESSAGE: TypeAdapter[Any] = TypeAdapter(ClientMessage)
+CLIENT_TYPES = (
+    "hello",
+    "teleop",
+    "tag",
+    "take_control",
+    "release_control",
+    "prompt_response",
+    "set_mode",
+    "set_weights",
+    "estop",
+    "reset_estop",
+    "ping",
+)
+
+
+# -- server → client ------------------------------------------------------------------------
+class PoseModel(_Message):
+    """The robot's cell (column ``x`` east, row ``y`` south) and heading."""
+
+    x: int
+    y: int
+    heading: Literal["N", "E", "S", "W"]
+
+
+class Welcome(_Message):
+    """First message after the handshake: who the server thinks you are, and its limits."""
+
+    type: Literal["welcome"] = "welcome"
+    protocol: int
+    client_id: int
+    role: Literal["operator", "observer", "experimenter"]
+    mode: ModeName
+    deadman_ms: int
+    keepalive_ms: int
+    command_max_age_ms: int
+    max_message_bytes: int
+    max_messages_per_s: int
+
+
+class ControlState(_Message):
+    """Who drives: the holder's label and role, and whether it is you."""
+
+    holder: str | None
+    role: str | None
+    you: bool
+
+
+class State(_Message):
+    """The console's state (at ``state_hz``, and at once after each of your commands)."""
+
+    type: Literal["state"] = "state"
+    seq: int
+    time: float
+    pose: PoseModel | None
+    mode: ModeName
+    control: ControlState
+    estop: bool
+    link: dict[str, str]
+    coverage: float = Field(description="Share of the scene explored, 0…1 (SCENES.md).")
+    victims: list[tuple[int, int]]
+    counts: dict[str, int]
+    moving: bool
+    operator_driving: bool
+    done: bool
+    pending_prompt: int | None
+    last_command_id: int | None
+    utilities: dict[str, float] | None
+    direction: str | None
+
+
+class MapUpdate(_Message):
+    """Cells of the belief map whose category changed (``full``: every cell)."""
+
+    type: Literal["map_update"] = "map_update"
+    seq: int
+    width: int
+    height: int
+    full: bool
+    cells: list[tuple[int, int, str]]
+
+
+class ThermalCrop(_Message):
+    """The thermal image the robot judged by, kelvin, row-major."""
+
+    width: int
+    height: int
+    kelvin: list[float]
+
+
+class PromptMessage(_Message):
+    """An HC request: answer it with ``prompt_response`` (once)."""
+
+    type: Literal["prompt"] = "prompt"
+    seq: int
+    prompt_id: int
+    kind: Literal["victim", "direction", "takeover"]
+    reason: str
+    cell: tuple[int, int] | None
+    p: float | None
+    options: list[str]
+    thermal_crop: ThermalCrop | None
+
+
+class PromptClosedMessage(_Message):
+    """A prompt was answered (``response``) or withdrawn (``response`` null)."""
+
+    type: Literal["prompt_closed"] = "prompt_closed"
+    seq: int
+    prompt_id: int
+    response: str | None
+    by: str
+    reason: str
+
+
+class EventMessage(_Message):
+    """Anything else that happened (``kind``: ``move_finished``, ``mode_changed``, …)."""
+
+    type: Literal["event"] = "event"
+    seq: int
+    time: float
+    kind: str
+    data: dict[str, Any]
+
+
+class Ack(_Message):
+    """Your message ``of`` type was accepted."""
+
+    type: Literal["ack"] = "ack"
+    id: int | None
+    of: str
+
+
+class ErrorMessage(_Message):
+    """Your message was refused: ``code`` (stable), ``detail`` (what and where)."""
+
+    type: Literal["error"] = "error"
+    code: str
+    detail: str
+    id: int | None = None
+    of: str | None = None
+
+
+class Pong(_Message):
+    """Reply to ``ping``."""
+
+    type: Literal["pong"] = "pong"
+    id: int | None
+    server_time: float
+
+
+ServerMessage = Annotated[
+    Welcome
+    | State
+    | MapUpdate
+    | PromptMessage
+    | PromptClosedMessage
+    | EventMessage
+    | Ack
+    | ErrorMessage
+    | Pong,
+    Field(discriminator="type"),
+]
+SERVER_MESSAGE: TypeAdapter[Any] = TypeAdapter(ServerMessage)
+
+
+def ws_schema() -> dict[str, Any]:
+    """The JSON Schema of both directions (served at ``/api/ws-schema``)."""
+    return {
+        "protocol": PROTOCOL_VERSION,
+        "client_to_server": CLIENT_MESSAGE.json_schema(),
+        "server_to_client": SERVER_MESSAGE.json_schema(),
+    }
+
+
+# -- events → messages ----------------------------------------------------------------------
+def _pose(pose: Pose | None) -> PoseModel | None:
+    if pose is None:
+        return None
+    return PoseModel(x=pose.x, y=pose.y, heading=pose.heading.name)  # type: ignore[arg-type]
+
+
+def _plain(value: Any) -> Any:
+    """A JSON-ready copy of an event field."""
+    if isinstance(value, Pose):
+        return {"x": value.x, "y": value.y, "heading": value.heading.name}
+    if isinstance(value, enum.Enum):
+        return value.value
+    if isinstance(value, tuple | list):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return None
+    return value
+
+
+def prompt_message(seq: int, prompt: Prompt) -> PromptMessage:
+    """The ``prompt`` message of ``prompt``."""
+    crop = None
+    if prompt.thermal_crop is not None:
+        image = np.asarray(prompt.thermal_crop, dtype=np.float32)
+        crop = ThermalCrop(
+            width=int(image.shape[1]) if image.ndim == 2 else int(image.size),
+            height=int(image.shape[0]) if image.ndim == 2 else 1,
+            kelvin=[round(float(k), 2) for k in image.ravel()],
+        )
+    return PromptMessage(
+        seq=seq,
+        prompt_id=prompt.id,
+        kind=prompt.kind.value,
+        reason=prompt.reason,
+        cell=prompt.cell,
+        p=prompt.p,
+        options=[o.value for o in prompt.options],
+        thermal_crop=crop,
+    )
+
+
+def map_message(
+    seq: int, width: int, height: int, cells: tuple[tuple[int, int, int], ...], *, full: bool
+) -> MapUpdate:
+    """A ``map_update`` naming each cell's category (``open_visited``, ``victim``, …)."""
+    return MapUpdate(
+        seq=seq,
+        width=width,
+        height=height,
+        full=full,
+        cells=[(x, y, CellBelief(c).name.lower()) for x, y, c in cells],
+    )
+
+
+def state_message(event: Event, body: StateSnapshot, client_label: str | None) -> State:
+    """The ``state`` message of a snapshot, as seen by the client ``client_label``."""
+    return State(
+        seq=event.seq,
+        time=event.time,
+        pose=_pose(body.pose),
+        mode=body.mode,  # type: ignore[arg-type]
+        control=ControlState(
+            holder=body.holder,
+            role=body.holder_role,
+            you=body.holder is not None and body.holder == client_label,
+        ),
+        estop=body.estop,
+        link={"driver": body.driver, "state": body.link},
+        coverage=body.coverage,
+        victims=list(body.victims),
+        counts=dict(body.counts),
+        moving=body.moving,
+        operator_driving=body.operator_driving,
+        done=body.done,
+        pending_prompt=body.pending_prompt,
+        last_command_id=body.last_command_id,
+        utilities=dict(body.utilities) if body.utilities is not None else None,
+        direction=body.direction,
+    )
+
+
+def encode_event(
+    event: Event, *, width: int, height: int, client_label: str | None
+) -> BaseModel | None:
+    """The message a WebSocket client gets for ``event`` (``None``: not sent, e.g. frames)."""
+    body = event.body
+    if isinstance(body, StateSnapshot):
+        return state_message(event, body, client_label)
+    if isinstance(body, MapChanged):
+        return map_message(event.seq, width, height, body.cells, full=False)
+    if isinstance(body, PromptOpened):
+        return prompt_message(event.seq, body.prompt)
+    if isinstance(body, PromptClosed):
+        return PromptClosedMessage(
+            seq=event.seq,
+            prompt_id=body.prompt_id,
+            response=body.response,
+            by=body.by,
+            reason=body.reason,
+        )
+    if isinstance(body, FrameSensed):
+        return None
+    assert dataclasses.is_dataclass(body)
+    data = {f.name: _plain(getattr(body, f.name)) for f in dataclasses.fields(body)}
+    return EventMessage(seq=event.seq, time=event.time, kind=body.kind, data=data)

@@ -1,0 +1,1 @@
+"""One ``APIRouter`` per REST resource, assembled by ``server.api.app``."""

@@ -1,0 +1,325 @@
+"""The WebSocket endpoints ``/ws/operator`` and ``/ws/observer``.
+
+Before any message is read, the handshake is checked: a foreign ``Origin`` is refused (HTTP
+403), a missing or wrong ``?token=`` too (HTTP 401), an observer's token on the operator
+endpoint as well (403). Then each text frame is parsed as one ``ClientMessage``; whatever is
+wrong with it gets an ``error`` reply naming the fault, and the connection keeps serving.
+Frames over ``max_message_bytes`` close the connection (1009), floods over
+``max_messages_per_s`` get ``error`` replies and, at twice the rate, a close (1008). A
+viewer too slow to keep up with the events it may not lose is closed with 1013 (reconnect).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import time
+from collections import deque
+from typing import Any
+
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel, ValidationError
+from starlette.websockets import WebSocketState
+
+from robot_bridge.types import Action
+from server.api.deps import origin_allowed
+from server.api.protocol import (
+    CLIENT_MESSAGE,
+    CLIENT_TYPES,
+    PROTOCOL_VERSION,
+    Ack,
+    ErrorMessage,
+    Pong,
+    Welcome,
+    encode_event,
+    map_message,
+    prompt_message,
+    state_message,
+)
+from server.control import Client, Role
+from server.deliberation.decisions import Mode, PromptResponse
+from server.deliberation.exploration import ExplorationWeights
+from server.errors import ConsoleError
+from server.events import CommandDropped, Event, SubscriptionOverflowError
+from server.runtime import Runtime
+from server.settings import Settings, Tokens
+
+__all__ = ["CLOSE_FLOOD", "CLOSE_TOO_BIG", "CLOSE_TOO_SLOW", "router"]
+
+router = APIRouter()
+log = logging.getLogger(__name__)
+
+CLOSE_FLOOD = 1008
+"""Policy violation: more than twice the allowed messages per second."""
+CLOSE_TOO_BIG = 1009
+"""A frame over ``max_message_bytes``."""
+CLOSE_TOO_SLOW = 1013
+"""Try again later: the client fell too far behind the events it must not miss."""
+
+
+@router.websocket("/ws/operator")
+async def operator_endpoint(websocket: WebSocket) -> None:
+    """Operators and experimenters: drive, answer prompts, set the mode; see everything."""
+    await _serve(websocket, operator=True)
+
+
+@router.websocket("/ws/observer")
+async def observer_endpoint(websocket: WebSocket) -> None:
+    """Observers (any role's token): see everything, drive nothing, may e-stop."""
+    await _serve(websocket, operator=False)
+
+
+async def _refuse(websocket: WebSocket, status: int, detail: str) -> None:
+    """Refuse the handshake with an HTTP status, before any message is read."""
+    if "websocket.http.response" in websocket.scope.get("extensions", {}):
+        await websocket.send_denial_response(
+            JSONResponse({"code": status, "detail": detail}, status_code=status)
+        )
+    else:
+        await websocket.close(code=1008, reason=detail[:120])
+
+
+async def _serve(websocket: WebSocket, *, operator: bool) -> None:
+    app = websocket.app
+    settings: Settings = app.state.settings
+    tokens: Tokens = app.state.tokens
+    runtime: Runtime = app.state.runtime
+    origin = websocket.headers.get("origin")
+    if not origin_allowed(origin, websocket.headers.get("host"), settings):
+        await _refuse(websocket, 403, f"origin {origin!r} may not open this console's WebSocket")
+        return
+    role_name = tokens.role_of(websocket.query_params.get("token"))
+    if role_name is None:
+        await _refuse(websocket, 401, "missing or wrong ?token= on the WebSocket URL")
+        return
+    role = Role(role_name)
+    if operator and role is Role.OBSERVER:
+        await _refuse(websocket, 403, "an observer token may connect to /ws/observer only")
+        return
+    if not operator:
+        role = Role.OBSERVER
+    await websocket.accept()
+    client = runtime.connect(role.value, role)
+    connection = _Connection(websocket, client, runtime, settings)
+    try:
+        await connection.run()
+    finally:
+        await runtime.disconnect(client)
+
+
+class _Connection:
+    """One client's session: a sender task draining the bus, a receiver dispatching."""
+
+    def __init__(
+        self, websocket: WebSocket, client: Client, runtime: Runtime, settings: Settings
+    ) -> None:
+        self.websocket = websocket
+        self.client = client
+        self.runtime = runtime
+        self.settings = settings
+        self._send_lock = asyncio.Lock()
+        self._times: deque[float] = deque()
+        self._closed = False
+
+    async def send(self, message: BaseModel) -> None:
+        """Send one message (serialised, one sender at a time)."""
+        text = message.model_dump_json()
+        async with self._send_lock:
+            if self._closed:
+                return
+            try:
+                await self.websocket.send_text(text)
+            except (WebSocketDisconnect, RuntimeError, OSError):
+                self._closed = True  # the client went away; the receiver ends the session
+
+    async def close(self, code: int, reason: str) -> None:
+        """Close the connection with ``code``."""
+        async with self._send_lock:
+            if self._closed:
+                return
+            self._closed = True
+            if self.websocket.application_state is WebSocketState.CONNECTED:
+                with contextlib.suppress(RuntimeError, WebSocketDisconnect):
+                    await self.websocket.close(code=code, reason=reason[:120])
+
+    async def error(self, code: str, detail: str, *, id: int | None = None, of: str | None = None):
+        await self.send(ErrorMessage(code=code, detail=detail, id=id, of=of))
+
+    async def run(self) -> None:
+        runtime = self.runtime
+        subscription = runtime.subscribe()
+        settings = self.settings
+        await self.send(
+            Welcome(
+                protocol=PROTOCOL_VERSION,
+                client_id=self.client.id,
+                role=self.client.role.value,
+                mode=runtime.mode.value,
+                deadman_ms=round(settings.deadman_s * 1000),
+                keepalive_ms=round(settings.keepalive_s * 1000),
+                command_max_age_ms=round(settings.command_max_age_s * 1000),
+                max_message_bytes=settings.max_message_bytes,
+                max_messages_per_s=settings.max_messages_per_s,
+            )
+        )
+        seq = runtime.bus.seq
+        scene = runtime.scene
+        await self.send(map_message(seq, scene.width, scene.height, runtime.map_cells(), full=True))
+        snapshot = Event(seq, runtime.clock(), runtime.snapshot())
+        await self.send(state_message(snapshot, runtime.snapshot(), self.client.label))
+        if runtime.open_prompt is not None:
+            await self.send(prompt_message(seq, runtime.open_prompt))
+        sender = asyncio.create_task(self._send_events(subscription), name="ws-sender")
+        try:
+            await self._receive()
+        finally:
+            subscription.close()
+            sender.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await sender
+            self._closed = True
+
+    async def _send_events(self, subscription: Any) -> None:
+        try:
+            async for event in subscription:
+                scene = self.runtime.scene
+                message = encode_event(
+                    event, width=scene.width, height=scene.height, client_label=self.client.label
+                )
+                if message is None:
+                    continue
+                body = event.body
+                if isinstance(body, CommandDropped) and body.client == self.client.label:
+                    await self.error(
+                        "command_dropped",
+                        f"teleop {body.action} dropped: {body.reason}",
+                        id=body.command_id,
+                        of="teleop",
+                    )
+                await self.send(message)
+        except SubscriptionOverflowError as error:
+            await self.close(CLOSE_TOO_SLOW, str(error))
+        except (WebSocketDisconnect, RuntimeError, OSError):
+            pass  # the receiver sees the disconnect and cleans up
+
+    def _rate_exceeded(self) -> int:
+        """0: within the limit; 1: over it (refuse); 2: over twice (close)."""
+        now = time.monotonic()
+        times = self._times
+        times.append(now)
+        while times and now - times[0] > 1.0:
+            times.popleft()
+        limit = self.settings.max_messages_per_s
+        if len(times) > 2 * limit:
+            return 2
+        return 1 if len(times) > limit else 0
+
+    async def _receive(self) -> None:
+        limit = self.settings.max_message_bytes
+        while not self._closed:
+            try:
+                message = await self.websocket.receive()
+            except (WebSocketDisconnect, RuntimeError):
+                return
+            if message["type"] == "websocket.disconnect":
+                return
+            text = message.get("text")
+            data = message.get("bytes")
+            size = len(text.encode()) if text is not None else len(data or b"")
+            if size > limit:
+                await self.error(
+                    "too_big", f"frame of {size} bytes is over the limit of {limit} bytes"
+                )
+                await self.close(CLOSE_TOO_BIG, f"frame over {limit} bytes")
+                return
+            flood = self._rate_exceeded()
+            if flood == 2:
+                await self.close(
+                    CLOSE_FLOOD,
+                    f"over {2 * self.settings.max_messages_per_s} messages in one second",
+                )
+                return
+            if flood:
+                await self.error(
+                    "rate_limited",
+                    f"over {self.settings.max_messages_per_s} messages in one second: "
+                    "this one was ignored; slow down",
+                )
+                continue
+            if text is None:
+                await self.error("not_text", "binary frames are not accepted: send JSON text")
+                continue
+            await self._handle(text)
+
+    async def _handle(self, text: str) -> None:
+        try:
+            raw = json.loads(text)
+        except ValueError as error:
+            await self.error("not_json", f"the frame is not JSON: {error}")
+            return
+        if not isinstance(raw, dict) or not isinstance(raw.get("type"), str):
+            await self.error(
+                "bad_message", 'every message is a JSON object with a string "type" field'
+            )
+            return
+        kind = raw["type"]
+        request_id = raw.get("id") if isinstance(raw.get("id"), int) else None
+        if kind not in CLIENT_TYPES:
+            await self.error(
+                "unknown_type",
+                f"unknown message type {kind!r}; the types are: {', '.join(CLIENT_TYPES)}",
+                id=request_id,
+                of=kind,
+            )
+            return
+        try:
+            message = CLIENT_MESSAGE.validate_python(raw)
+        except ValidationError as error:
+            faults = "; ".join(
+                f"{'.'.join(str(p) for p in e['loc'][1:]) or 'message'}: {e['msg']}"
+                f" (got {e.get('input')!r})"
+                for e in error.errors()[:5]
+            )
+            await self.error("invalid_fields", f"{kind}: {faults}", id=request_id, of=kind)
+            return
+        self.runtime.heard(self.client)
+        try:
+            reply = await self._dispatch(message)
+        except ConsoleError as error:
+            await self.error(error.code, str(error), id=request_id, of=kind)
+            return
+        except ValueError as error:
+            await self.error("invalid_fields", f"{kind}: {error}", id=request_id, of=kind)
+            return
+        await self.send(reply or Ack(id=request_id, of=kind))
+
+    async def _dispatch(self, message: Any) -> BaseModel | None:
+        runtime, client = self.runtime, self.client
+        kind = message.type
+        if kind == "ping":
+            return Pong(id=message.id, server_time=runtime.clock())
+        if kind == "hello":
+            client.name = message.client
+        elif kind == "teleop":
+            await runtime.teleop(client, Action(message.action), message.id)
+        elif kind == "tag":
+            await runtime.operator_tag(client)
+        elif kind == "take_control":
+            await runtime.take_control(client)
+        elif kind == "release_control":
+            await runtime.release_control(client)
+        elif kind == "prompt_response":
+            await runtime.answer(client, message.prompt_id, PromptResponse(message.response))
+        elif kind == "set_mode":
+            await runtime.set_mode(client, Mode(message.mode))
+        elif kind == "set_weights":
+            weights = ExplorationWeights(message.w_l, message.w_p, message.w_q)
+            await runtime.set_weights(client, weights)
+        elif kind == "estop":
+            await runtime.engage_estop(client)
+        elif kind == "reset_estop":
+            await runtime.reset_estop(client)
+        return None

@@ -1,0 +1,451 @@
+"""Direction-based exploration: the utility of the four search regions (paper Sec. V, eqs. 7–10).
+
+The belief grid (``grid[y, x]`` of ``CellBelief`` values, row 0 north, column 0 west) is
+split into four regions, North, East, South and West, by the two diagonals through the
+robot's cell. Every cell of interest (``cells.CELLS_OF_INTEREST``) adds ``ω·λ·δ`` to the
+utility ``u_j`` of its region (eq. 7), and the region with the largest utility is the
+exploration direction ``D_E``:
+
+- terrain ``ω`` (eq. 8): what the cell itself is;
+- neighbours ``λ`` (eq. 9): what its eight neighbours are;
+- travel ``δ`` (eq. 10): how far it is from the robot, in bands.
+
+**Region split.** Take offsets from the robot's cell with north and east positive:
+``e = x - x_R`` and ``n = y_R - y``. A region is the 90° wedge centred on its direction; the
+diagonal cells between two wedges (``|e| = |n|``) belong to the region they lie
+counter-clockwise of (the paper's Fig. 5: "each region encompasses only one set of boundary
+cells defined to be in the counter-clockwise direction from the region"). Going
+counter-clockwise (N → W → S → E) the North wedge ends at the north-west diagonal, so:
+
+- North takes the north-west diagonal: ``n > 0`` and ``-n <= e < n``;
+- West takes the south-west diagonal: ``e < 0`` and ``e <= n < -e``;
+- South takes the south-east diagonal: ``n < 0`` and ``n < e <= -n``;
+- East takes the north-east diagonal: ``e > 0`` and ``-e < n <= e``.
+
+Every cell but the robot's own lies in exactly one region; the robot's cell lies in none. On
+a 5×5 grid with the robot (R) in the middle::
+
+    N N N N E
+    W N N E E
+    W W R E E
+    W W S S E
+    W S S S S
+
+**Distance.** ``d_x`` of eq. (10), "the distance of cell(x) to the robot's current cell", is
+the Euclidean distance between cell centres in cells, ``sqrt(e² + n²)`` — the straight-line
+reading of the paper's words, and the one that keeps the bands round rather than diamond- or
+square-shaped. It is exact at integer band edges (the sum of squares is an exact integer and
+``sqrt`` is correctly rounded), so a cell 3 cells due east, or 3 east and 4 north (distance
+5), is in the band that ends at 3, or at 5.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from server.deliberation.cells import CELLS_OF_INTEREST, CellBelief
+from sim.geometry import Heading
+
+__all__ = [
+    "WEIGHTING_CASES",
+    "ExplorationCoefficients",
+    "ExplorationUtility",
+    "ExplorationWeights",
+    "neighbours_coefficient",
+    "region_labels",
+    "region_masks",
+    "region_utilities",
+    "terrain_coefficient",
+    "travel_coefficient",
+    "travel_distance",
+]
+
+NO_REGION = -1
+"""The label of the robot's own cell in ``region_labels``: it belongs to no region."""
+
+_TIE_TOLERANCE = 1e-9
+"""Relative difference under which two utilities count as equal (float sums of the same
+terms may differ in their last bits when they are added in another order)."""
+
+
+def _as_numbers(name: str, values: object, count: int) -> tuple[float, ...]:
+    """``values`` as ``count`` finite floats, or a ``ValueError`` naming the coefficient."""
+    if not isinstance(values, Iterable) or isinstance(values, str | bytes):
+        raise ValueError(
+            f"exploration coefficient {name} = {values!r} must be a sequence of {count} numbers"
+        )
+    items = tuple(values)
+    if len(items) != count:
+        raise ValueError(
+            f"exploration coefficient {name} = {items!r} must have {count} values, not {len(items)}"
+        )
+    numbers: list[float] = []
+    for index, item in enumerate(items, start=1):
+        if isinstance(item, bool) or not isinstance(item, int | float | np.integer | np.floating):
+            raise ValueError(
+                f"exploration coefficient {name}{index} = {item!r} in {name} = {items!r} "
+                "is not a number"
+            )
+        if not math.isfinite(float(item)):
+            raise ValueError(
+                f"exploration coefficient {name}{index} = {item!r} in {name} = {items!r} "
+                "is not finite"
+            )
+        numbers.append(float(item))
+    return tuple(numbers)
+
+
+def _check_decreasing(name: str, values: tuple[float, ...], equation: str) -> None:
+    """Enforce ``name1 > name2 > ... > 1`` (eqs. 8–10)."""
+    rule = " > ".join(f"{name}{i}" for i in range(1, len(values) + 1)) + " > 1"
+    for i in range(len(values) - 1):
+        if not values[i] > values[i + 1]:
+            raise ValueError(
+                f"exploration coefficient {name} = {values} breaks the paper's rule {rule} "
+                f"({equation}): {name}{i + 1} = {values[i]:g} is not greater than "
+                f"{name}{i + 2} = {values[i + 1]:g}"
+            )
+    if not values[-1] > 1:
+        raise ValueError(
+            f"exploration coefficient {name} = {values} breaks the paper's rule {rule} "
+            f"({equation}): {name}{len(values)} = {values[-1]:g} is not greater than 1"
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class ExplorationCoefficients:
+    """The coefficients of eqs. (8)–(10); the defaults are PAPER.md's values.
+
+    ``l`` = (l1, l2, l3) of the terrain coefficient ω (eq. 8), ``p`` = (p1, …, p4) of the
+    neighbours coefficient λ (eq. 9), ``q`` = (q1, …, q4) of the travel coefficient δ and
+    ``d`` = (d1, …, d4) its distance thresholds in cells (eq. 10). The paper requires
+    l1 > l2 > l3 > 1, p1 > p2 > p3 > p4 > 1, q1 > q2 > q3 > q4 > 1 and (ours, for the bands
+    to mean anything) 0 < d1 < d2 < d3 < d4; a ``ValueError`` names the coefficient and the
+    rule broken. Table II's values are not in our copy of the paper; any values meeting the
+    rules give the same directions in the paper's argument. ``d`` = (3, 6, 12, 24) cells is
+    our choice for 20×20 simulated scenes (the physical runs used 1.5, 3, 6, 12).
+    """
+
+    l: tuple[float, float, float] = (4.0, 3.0, 2.0)  # noqa: E741 — the paper's symbol
+    p: tuple[float, float, float, float] = (5.0, 4.0, 3.0, 2.0)
+    q: tuple[float, float, float, float] = (5.0, 4.0, 3.0, 2.0)
+    d: tuple[float, float, float, float] = (3.0, 6.0, 12.0, 24.0)
+
+    def __post_init__(self) -> None:
+        l_values = _as_numbers("l", self.l, 3)
+        p_values = _as_numbers("p", self.p, 4)
+        q_values = _as_numbers("q", self.q, 4)
+        d_values = _as_numbers("d", self.d, 4)
+        _check_decreasing("l", l_values, "eq. 8")
+        _check_decreasing("p", p_values, "eq. 9")
+        _check_decreasing("q", q_values, "eq. 10")
+        if not d_values[0] > 0:
+            raise ValueError(
+                f"exploration coefficient d = {d_values} breaks the rule "
+                f"0 < d1 < d2 < d3 < d4 (eq. 10): d1 = {d_values[0]:g} is not positive"
+            )
+        for i in range(3):
+            if not d_values[i] < d_values[i + 1]:
+                raise ValueError(
+                    f"exploration coefficient d = {d_values} breaks the rule "
+                    f"0 < d1 < d2 < d3 < d4 (eq. 10): d{i + 1} = {d_values[i]:g} is not "
+                    f"less than d{i + 2} = {d_values[i + 1]:g}"
+                )
+        object.__setattr__(self, "l", l_values)
+        object.__setattr__(self, "p", p_values)
+        object.__setattr__(self, "q", q_values)
+        object.__setattr__(self, "d", d_values)
+
+
+@dataclass(frozen=True, slots=True)
+class ExplorationWeights:
+    """The operator's weights: ``w_l`` scales l1–l3 (ω, eq. 8), ``w_p`` the neighbour sum
+    (λ, eq. 9), ``w_q`` q1–q4 (δ, eq. 10). Each must be a positive finite number."""
+
+    w_l: float = 1.0
+    w_p: float = 1.0
+    w_q: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name, meaning in (
+            ("w_l", "it scales l1..l3 of the terrain coefficient, eq. 8"),
+            ("w_p", "it scales the neighbour sum of eq. 9"),
+            ("w_q", "it scales q1..q4 of the travel coefficient, eq. 10"),
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(
+                value, int | float | np.integer | np.floating
+            ):
+                raise ValueError(
+                    f"exploration weight {name} = {value!r} is not a number; "
+                    f"give a positive finite number ({meaning})"
+                )
+            if not (math.isfinite(float(value)) and float(value) > 0):
+                raise ValueError(
+                    f"exploration weight {name} = {value!r} must be a positive finite number "
+                    f"({meaning})"
+                )
+            object.__setattr__(self, name, float(value))
+
+
+WEIGHTING_CASES: Mapping[str, ExplorationWeights] = types.MappingProxyType(
+    {
+        "equal": ExplorationWeights(1.0, 1.0, 1.0),
+        "terrain": ExplorationWeights(20.0, 1.0, 1.0),
+        "neighbours": ExplorationWeights(1.0, 20.0, 1.0),
+        "travel": ExplorationWeights(1.0, 1.0, 20.0),
+    }
+)
+"""The four weighting cases of the paper's evaluation (Sec. VI-B): all weights 1, or 20 on
+one of w_l ("terrain"), w_p ("neighbours"), w_q ("travel")."""
+
+
+def _check_grid(grid: np.ndarray) -> None:
+    if not isinstance(grid, np.ndarray) or grid.ndim != 2 or grid.size == 0:
+        raise ValueError(
+            f"the belief grid must be a non-empty 2-D numpy array grid[y, x], got "
+            f"{type(grid).__name__} of shape {getattr(grid, 'shape', None)}"
+        )
+    if grid.dtype.kind not in "iu":
+        raise ValueError(
+            f"the belief grid must hold integer CellBelief values, got dtype {grid.dtype}"
+        )
+    low, high = int(grid.min()), int(grid.max())
+    if low < 0 or high >= len(CellBelief):
+        bad = low if low < 0 else high
+        y, x = np.argwhere(grid == bad)[0]
+        raise ValueError(
+            f"the belief grid holds {bad} at x={x}, y={y}, which is no CellBelief value "
+            f"(0..{len(CellBelief) - 1})"
+        )
+
+
+def _check_cell(shape: tuple[int, ...], x: int, y: int) -> None:
+    if len(shape) != 2 or shape[0] < 1 or shape[1] < 1:
+        raise ValueError(f"grid shape {shape} must be (rows, columns), both at least 1")
+    if not (0 <= x < shape[1] and 0 <= y < shape[0]):
+        raise ValueError(
+            f"the robot's cell x={x}, y={y} is outside the {shape[1]}×{shape[0]} grid "
+            f"(x in 0..{shape[1] - 1}, y in 0..{shape[0] - 1})"
+        )
+
+
+def _offsets(shape: tuple[int, int], x: int, y: int) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets ``e`` (east, shape (1, W)) and ``n`` (north, shape (H, 1)) from the robot."""
+    east = (np.arange(shape[1]) - x)[np.newaxis, :]
+    north = (y - np.arange(shape[0]))[:, np.newaxis]
+    return east, north
+
+
+def region_labels(shape: tuple[int, int], x: int, y: int) -> np.ndarray:
+    """The region of every cell as an ``int8`` array: a ``Heading`` value, or -1 (``NO_REGION``)
+    for the robot's own cell at ``(x, y)``. See the module docstring for the split."""
+    _check_cell(shape, x, y)
+    e, n = _offsets(shape, x, y)
+    labels = np.full(shape, NO_REGION, dtype=np.int8)
+    labels[(n > 0) & (e >= -n) & (e < n)] = Heading.N
+    labels[(e > 0) & (n > -e) & (n <= e)] = Heading.E
+    labels[(n < 0) & (e > n) & (e <= -n)] = Heading.S
+    labels[(e < 0) & (n >= e) & (n < -e)] = Heading.W
+    return labels
+
+
+def region_masks(shape: tuple[int, int], x: int, y: int) -> dict[Heading, np.ndarray]:
+    """Boolean masks of the four regions around the robot's cell ``(x, y)``.
+
+    The diagonals through the robot split the grid; each region also takes the diagonal
+    counter-clockwise of it (North the north-west one, West the south-west, South the
+    south-east, East the north-east). Every cell but the robot's is in exactly one mask.
+    """
+    labels = region_labels(shape, x, y)
+    return {heading: labels == heading for heading in Heading}
+
+
+def terrain_coefficient(
+    grid: np.ndarray,
+    *,
+    weights: ExplorationWeights = ExplorationWeights(),
+    coefficients: ExplorationCoefficients = ExplorationCoefficients(),
+) -> np.ndarray:
+    """ω of eq. (8) for every cell: w_l·l1 open unvisited, w_l·l2 unvisited climbable,
+    w_l·l3 unknown obstacle, 1 elsewhere."""
+    _check_grid(grid)
+    return _terrain(grid, weights, coefficients)
+
+
+def _terrain(
+    grid: np.ndarray, weights: ExplorationWeights, coefficients: ExplorationCoefficients
+) -> np.ndarray:
+    # eq. (8): ω_xj
+    l1, l2, l3 = coefficients.l
+    table = np.ones(len(CellBelief))
+    table[CellBelief.OPEN_UNVISITED] = weights.w_l * l1
+    table[CellBelief.CLIMBABLE_UNVISITED] = weights.w_l * l2
+    table[CellBelief.UNKNOWN_OBSTACLE] = weights.w_l * l3
+    return table[grid]
+
+
+def neighbours_coefficient(
+    grid: np.ndarray,
+    *,
+    weights: ExplorationWeights = ExplorationWeights(),
+    coefficients: ExplorationCoefficients = ExplorationCoefficients(),
+) -> np.ndarray:
+    """λ of eq. (9) for every cell: w_p·Σ_k v_k over its 8 neighbours, or 1 when the sum is
+    0. v_k is p1 unknown, p2 open unvisited, p3 unvisited climbable, p4 unknown obstacle,
+    0 otherwise; a neighbour beyond the grid is a wall and counts 0."""
+    _check_grid(grid)
+    return _neighbours(grid, weights, coefficients)
+
+
+def _neighbours(
+    grid: np.ndarray, weights: ExplorationWeights, coefficients: ExplorationCoefficients
+) -> np.ndarray:
+    # eq. (9): v_k^x per category, summed over the 8-neighbourhood of every cell at once.
+    p1, p2, p3, p4 = coefficients.p
+    table = np.zeros(len(CellBelief))
+    table[CellBelief.UNKNOWN] = p1
+    table[CellBelief.OPEN_UNVISITED] = p2
+    table[CellBelief.CLIMBABLE_UNVISITED] = p3
+    table[CellBelief.UNKNOWN_OBSTACLE] = p4
+    rows, cols = grid.shape
+    padded = np.zeros((rows + 2, cols + 2))
+    padded[1:-1, 1:-1] = table[grid]
+    total = (
+        padded[:-2, :-2]
+        + padded[:-2, 1:-1]
+        + padded[:-2, 2:]
+        + padded[1:-1, :-2]
+        + padded[1:-1, 2:]
+        + padded[2:, :-2]
+        + padded[2:, 1:-1]
+        + padded[2:, 2:]
+    )
+    # All v_k are >= 0, so the sum is 0 exactly when no neighbour is of interest.
+    return np.where(total > 0, weights.w_p * total, 1.0)
+
+
+def travel_distance(shape: tuple[int, int], x: int, y: int) -> np.ndarray:
+    """d_x of eq. (10) for every cell: the Euclidean distance in cells from the robot's cell
+    ``(x, y)`` to the cell's centre (0 at the robot's cell)."""
+    _check_cell(shape, x, y)
+    e, n = _offsets(shape, x, y)
+    # The integer sum of squares is exact and sqrt is correctly rounded, so a distance that
+    # is a whole number (3, or 5 for the offset (3, 4)) comes out exactly; hypot need not.
+    return np.sqrt((e * e + n * n).astype(np.float64))
+
+
+def travel_coefficient(
+    shape: tuple[int, int],
+    x: int,
+    y: int,
+    *,
+    weights: ExplorationWeights = ExplorationWeights(),
+    coefficients: ExplorationCoefficients = ExplorationCoefficients(),
+) -> np.ndarray:
+    """δ of eq. (10) for every cell: w_q·q_m for the band d_(m-1) < d_x <= d_m (d_0 = -∞),
+    1 beyond d4; d_x is ``travel_distance``."""
+    distance = travel_distance(shape, x, y)
+    # eq. (10): δ_xj; searchsorted(left) counts the thresholds strictly below d_x, so a
+    # distance equal to d_m falls into band m, as the paper's "d_x <= d_m" asks.
+    band = np.searchsorted(np.asarray(coefficients.d), distance, side="left")
+    table = np.array([weights.w_q * q for q in coefficients.q] + [1.0])
+    return table[band]
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class ExplorationUtility:
+    """The direction-based exploration of one moment: u_N, u_E, u_S, u_W (eq. 7) and D_E.
+
+    ``utilities`` maps each region's direction to its utility u_j; ``direction`` is D_E,
+    the region with the largest utility, or ``None`` when no region holds a cell of interest.
+    The per-cell arrays (read-only, shape of the grid) are there for display and for
+    planning: ``terrain`` ω (eq. 8), ``neighbours`` λ (eq. 9), ``travel`` δ (eq. 10),
+    ``cell_values`` ω·λ·δ on the cells of interest of the four regions (0 elsewhere, also
+    at the robot's cell) and ``regions`` the region labels (``region_labels``).
+    """
+
+    utilities: Mapping[Heading, float]
+    direction: Heading | None
+    x: int
+    y: int
+    terrain: np.ndarray = field(repr=False)
+    neighbours: np.ndarray = field(repr=False)
+    travel: np.ndarray = field(repr=False)
+    cell_values: np.ndarray = field(repr=False)
+    regions: np.ndarray = field(repr=False)
+
+    def ranked(self, prefer: Heading | None = None) -> tuple[Heading, ...]:
+        """The regions that hold a cell of interest, best first (the tie-break of
+        ``region_utilities``: ``prefer`` first among equals, then N, E, S, W)."""
+        return _ranked(self.utilities, prefer)
+
+    def region_mask(self, heading: Heading) -> np.ndarray:
+        """Boolean mask of the cells of region ``heading``."""
+        return self.regions == heading
+
+
+def _ranked(utilities: Mapping[Heading, float], prefer: Heading | None) -> tuple[Heading, ...]:
+    remaining = [h for h in Heading if utilities[h] > 0]
+    ranked: list[Heading] = []
+    while remaining:
+        best = max(utilities[h] for h in remaining)
+        tied = [h for h in remaining if utilities[h] >= best * (1 - _TIE_TOLERANCE)]
+        choice = prefer if prefer in tied else tied[0]
+        ranked.append(choice)
+        remaining.remove(choice)
+    return tuple(ranked)
+
+
+def region_utilities(
+    grid: np.ndarray,
+    x: int,
+    y: int,
+    *,
+    weights: ExplorationWeights = ExplorationWeights(),
+    coefficients: ExplorationCoefficients = ExplorationCoefficients(),
+    prefer: Heading | None = None,
+) -> ExplorationUtility:
+    """Eq. (7): u_j = Σ_x ω_xj·λ_xj·δ_xj over the cells of interest of each region j, and
+    the exploration direction D_E = argmax_j u_j.
+
+    ``grid[y, x]`` holds ``CellBelief`` values; ``(x, y)`` is the robot's cell. Only cells of
+    interest (unknown, unknown obstacle, open unvisited, unvisited climbable) count; the
+    robot's own cell is in no region. Utilities within a relative 1e-9 of each other are
+    equal; among equals D_E is ``prefer`` (e.g. the robot's heading, to save turns) when it
+    is one of them, else the first in N, E, S, W order. D_E is ``None`` when no region holds
+    a cell of interest.
+    """
+    _check_grid(grid)
+    shape = (int(grid.shape[0]), int(grid.shape[1]))
+    labels = region_labels(shape, x, y)
+    omega = _terrain(grid, weights, coefficients)
+    lam = _neighbours(grid, weights, coefficients)
+    delta = travel_coefficient(shape, x, y, weights=weights, coefficients=coefficients)
+    counted = CELLS_OF_INTEREST[grid] & (labels != NO_REGION)
+    # eq. (7): the summand ω·λ·δ of every cell of interest, then u_j per region label.
+    values = np.where(counted, omega * lam * delta, 0.0)
+    sums = np.bincount(labels[counted], weights=values[counted], minlength=4)
+    utilities = types.MappingProxyType({h: float(sums[h]) for h in Heading})
+    ranked = _ranked(utilities, prefer)
+    return ExplorationUtility(
+        utilities=utilities,
+        direction=ranked[0] if ranked else None,
+        x=x,
+        y=y,
+        terrain=_read_only(omega),
+        neighbours=_read_only(lam),
+        travel=_read_only(delta),
+        cell_values=_read_only(values),
+        regions=_read_only(labels),
+    )

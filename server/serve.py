@@ -1,0 +1,147 @@
+"""``hri-console serve``: build the runtime from the settings, run uvicorn, print the URLs.
+
+uvicorn owns the event loop and Ctrl-C: on SIGINT/SIGTERM it stops taking connections and
+runs the app's lifespan shutdown, which stops the robot before it closes anything else.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from typing import Any
+
+import uvicorn
+from rich.console import Console
+
+from robot_bridge.bridge import Bridge
+from server.api.app import create_app
+from server.deliberation.decisions import Mode
+from server.errors import RobotSetupError
+from server.robots import RobotFactory, load_scene
+from server.runtime import DeliberationController, Runtime, RuntimeConfig
+from server.settings import Settings, Tokens, is_loopback, resolve_tokens
+from sim import Scene
+
+__all__ = ["build_runtime", "console_urls", "run_server"]
+
+
+def _controller_factory(settings: Settings) -> Any:
+    from server.deliberation.controller import Controller
+    from server.deliberation.exploration import ExplorationWeights
+
+    def make(scene: Scene, mode: Mode, weights: ExplorationWeights) -> DeliberationController:
+        brain = None
+        if settings.brain == "frontier":
+            from server.deliberation.baselines.nearest_frontier import FrontierBrain
+
+            brain = FrontierBrain()
+        return Controller(
+            scene.width,
+            scene.height,
+            cell_m=scene.cell_m,
+            mode=mode,
+            weights=weights,
+            brain=brain,
+            seed=settings.seed,
+        )
+
+    return make
+
+
+def build_runtime(settings: Settings) -> Runtime:
+    """The runtime ``settings`` describe: the robot, the controller, the deadman's clocks."""
+    scene = load_scene(settings.scene)
+    robots = RobotFactory(move_seconds=settings.move_seconds, seed=settings.seed)
+    if settings.bridge == "sim":
+        driver = robots.simulator(scene, settings.start)
+    else:
+        if not settings.serial_port:
+            raise RobotSetupError("--bridge serial needs --port DEVICE (e.g. /dev/ttyUSB0)")
+        driver = robots.serial(settings.serial_port, settings.baud, scene, settings.start)
+    config = RuntimeConfig(
+        deadman_s=settings.deadman_s,
+        keepalive_s=settings.keepalive_s,
+        command_max_age_s=settings.command_max_age_s,
+        state_hz=settings.state_hz,
+    )
+    return Runtime(
+        Bridge(driver, quiet_s=1.0),
+        scene,
+        _controller_factory(settings),
+        start=settings.start,
+        mode=Mode(settings.mode),
+        config=config,
+        robots=robots,
+        viser_port=settings.viser_port,
+    )
+
+
+def console_urls(host: str, port: int, tokens: Tokens) -> dict[str, str]:
+    """The ready-to-open URLs, one per role, plus the API docs."""
+    shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
+    base = f"http://{shown}:{port}"
+    ws = f"ws://{shown}:{port}"
+    return {
+        "operator": f"{ws}/ws/operator?token={tokens.operator}",
+        "experimenter": f"{ws}/ws/operator?token={tokens.experimenter}",
+        "observer": f"{ws}/ws/observer?token={tokens.observer}",
+        "docs": f"{base}/docs",
+        "status": f"{base}/api/status",
+    }
+
+
+class _ConsoleServer(uvicorn.Server):
+    """uvicorn, printing the URLs once the socket is bound (its real port, for port 0)."""
+
+    def __init__(self, config: uvicorn.Config, announce: Any) -> None:
+        super().__init__(config)
+        self._announce = announce
+
+    async def startup(self, sockets: Any = None) -> None:
+        await super().startup(sockets)
+        if self.started and self.servers:
+            port = self.servers[0].sockets[0].getsockname()[1]
+            self._announce(port)
+
+
+def run_server(settings: Settings, *, out: Console, err: Console) -> None:
+    """Serve until Ctrl-C; build errors of the robot surface before anything is bound."""
+    tokens = resolve_tokens(settings)
+    load_scene(settings.scene)  # a bad scene fails here, with its file and line
+    if not is_loopback(settings.host) and not settings.tokens_configured:
+        err.print(
+            f"[bold yellow]warning:[/] serving on {settings.host}, open to the network, with "
+            "generated tokens: set HRI_OPERATOR_TOKEN, HRI_OBSERVER_TOKEN and "
+            "HRI_EXPERIMENTER_TOKEN to choose them",
+            highlight=False,
+        )
+
+    def announce(port: int) -> None:
+        urls = console_urls(settings.host, port, tokens)
+        out.print(f"USAR HRI console on http://{settings.host}:{port}", highlight=False)
+        for name, url in urls.items():
+            out.print(f"  {name:<13}{url}", highlight=False, markup=False)
+        out.print(
+            f"  {'viser':<13}port {settings.viser_port} (the viser console is not part of "
+            "this build yet)",
+            highlight=False,
+        )
+        if tokens.generated:
+            out.print(f"  tokens generated for: {', '.join(tokens.generated)}", highlight=False)
+        out.print("ready; Ctrl-C stops the robot and the console", highlight=False)
+        out.file.flush()
+
+    app = create_app(settings, lambda: build_runtime(settings), tokens=tokens)
+    config = uvicorn.Config(
+        app,
+        host=settings.host,
+        port=settings.http_port,
+        ws_max_size=settings.max_message_bytes,
+        log_level="warning",
+        lifespan="on",
+    )
+    # uvicorn handles Ctrl-C itself (graceful shutdown, the lifespan stops the robot), then
+    # raises the signal again for whoever called it: that is us, and we are done.
+    with contextlib.suppress(KeyboardInterrupt):
+        asyncio.run(_ConsoleServer(config, announce).serve())
+    out.print("stopped: the robot first, then the console", highlight=False)

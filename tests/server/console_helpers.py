@@ -1,0 +1,389 @@
+"""Helpers of the backend's tests: a scripted stand-in for the controller, a console served
+by uvicorn in-process on a free port, a WebSocket client that waits for what it expects."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import time
+from collections import deque
+from collections.abc import AsyncIterator, Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import uvicorn
+import websockets
+from websockets.asyncio.client import ClientConnection
+
+import sim
+from robot_bridge.bridge import Bridge
+from robot_bridge.sim_driver import SimDriver
+from robot_bridge.types import Action, MoveResult, SensorFrame
+from server.api.app import create_app
+from server.deliberation.belief import BeliefMap
+from server.deliberation.decisions import (
+    PROMPT_ANSWERS,
+    ActionDecision,
+    Decision,
+    ExitScene,
+    Mode,
+    Prompt,
+    PromptResponse,
+    Tag,
+)
+from server.deliberation.exploration import ExplorationWeights
+from server.robots import RobotFactory
+from server.runtime import Runtime, RuntimeConfig
+from server.settings import Settings
+from sim.sensors import Sensors
+
+# Start (1,1) facing east: open ahead, climbable rubble after it, a drop south of (2,1).
+COURSE = """\
+# scene: course
+# start: 1 1 E
+# start: 4 3 W
+#######
+#..c..#
+#.D#..#
+#.....#
+#######
+"""
+
+TOKENS = {
+    "operator_token": "operator-secret",
+    "observer_token": "observer-secret",
+    "experimenter_token": "experimenter-secret",
+}
+OPERATOR, OBSERVER, EXPERIMENTER = (
+    TOKENS["operator_token"],
+    TOKENS["observer_token"],
+    TOKENS["experimenter_token"],
+)
+
+
+class ScriptedController:
+    """A test double with exactly the API of ``server.deliberation.Controller``: a real
+    ``BeliefMap``, and decisions taken from ``script`` (semi_auto and autonomous only)."""
+
+    def __init__(
+        self,
+        width: int,
+        height: int,
+        *,
+        cell_m: float,
+        mode: Mode = Mode.SEMI_AUTO,
+        weights: ExplorationWeights | None = None,
+        script: Iterable[Decision] = (),
+    ) -> None:
+        self.belief = BeliefMap(width, height, cell_m=cell_m)
+        self._mode = mode
+        self.weights = weights or ExplorationWeights()
+        self.script: deque[Decision] = deque(script)
+        self.utility: Any = None
+        self.tagged: list[Tag] = []
+        self.hc_requests = 0
+        self.done = False
+        self._prompt: Prompt | None = None
+        self._closed: set[int] = set()
+        self._operator_driving = False
+        self._awaiting: Action | None = None
+        self.feedbacks: list[tuple[Action, MoveResult]] = []
+        self.operator_moves: list[tuple[Action, MoveResult]] = []
+        self.answers: list[tuple[int, PromptResponse]] = []
+
+    @property
+    def mode(self) -> Mode:
+        return self._mode
+
+    @property
+    def pending_prompt(self) -> Prompt | None:
+        return self._prompt
+
+    @property
+    def operator_driving(self) -> bool:
+        return self._operator_driving
+
+    def set_mode(self, mode: Mode) -> None:
+        self._mode = mode
+        if mode is not Mode.SEMI_AUTO and self._prompt is not None:
+            self._closed.add(self._prompt.id)
+            self._prompt = None
+        if mode is Mode.AUTONOMOUS:
+            self._operator_driving = False
+
+    def set_weights(self, weights: ExplorationWeights) -> None:
+        if not isinstance(weights, ExplorationWeights):
+            raise ValueError("weights must be ExplorationWeights")
+        self.weights = weights
+
+    def observe(self, frame: SensorFrame) -> list[tuple[int, int]]:
+        return self.belief.update(frame)
+
+    def decide(self) -> Decision | None:
+        if self.done or self._mode is Mode.TELEOP or self.belief.pose is None:
+            return None
+        if self._prompt is not None or self._operator_driving or self._awaiting is not None:
+            return None
+        if not self.script:
+            return None
+        decision = self.script.popleft()
+        if isinstance(decision, Prompt):
+            if self._mode is Mode.AUTONOMOUS:
+                return self.decide()
+            self._prompt = decision
+            self.hc_requests += 1
+        elif isinstance(decision, ActionDecision):
+            self._awaiting = decision.action
+        elif isinstance(decision, Tag):
+            self.tagged.append(decision)
+        elif isinstance(decision, ExitScene):
+            self.done = True
+        return decision
+
+    def feedback(self, action: Action, result: MoveResult) -> None:
+        assert action is self._awaiting, (action, self._awaiting)
+        self._awaiting = None
+        self.feedbacks.append((action, result))
+
+    def answer(self, prompt_id: int, response: PromptResponse) -> None:
+        prompt = self._prompt
+        if prompt is None or prompt.id != prompt_id:
+            raise ValueError(f"prompt {prompt_id} is not open")
+        if response not in PROMPT_ANSWERS[prompt.kind]:
+            raise ValueError(f"prompt {prompt_id} does not take {response.value}")
+        self._prompt = None
+        self._closed.add(prompt_id)
+        self.answers.append((prompt_id, response))
+        if response is PromptResponse.TAKE_CONTROL:
+            self._operator_driving = True
+        if response is PromptResponse.TAG and prompt.cell is not None:
+            self.tagged.append(Tag(prompt.cell, prompt.p or 0.5, by_operator=True))
+
+    def learn_from_operator(self, action: Action, result: MoveResult) -> None:
+        self.operator_moves.append((action, result))
+        if self._operator_driving and result is MoveResult.DONE:
+            self._operator_driving = False
+
+    def operator_tag(self) -> Tag | None:
+        pose = self.belief.pose
+        if pose is None:
+            return None
+        tag = Tag(pose.ahead(), 1.0, by_operator=True)
+        self.tagged.append(tag)
+        return tag
+
+
+class SpyDriver(SimDriver):
+    """The simulator, noting when each STOP reached it and each move it carried out."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.stops: list[float] = []
+        self.moves: list[tuple[float, Action, MoveResult]] = []
+
+    async def stop(self) -> None:
+        self.stops.append(time.monotonic())
+        await super().stop()
+
+    async def execute(self, action: Action) -> MoveResult:
+        result = await super().execute(action)
+        if action is not Action.STOP:
+            self.moves.append((time.monotonic(), action, result))
+        return result
+
+
+@dataclass
+class Console:
+    """A runtime made for a test: its scene, driver and the scripted controller(s)."""
+
+    scene: sim.Scene
+    driver: SpyDriver
+    runtime: Runtime
+    controllers: list[ScriptedController] = field(default_factory=list)
+
+    @property
+    def controller(self) -> ScriptedController:
+        return self.controllers[-1]
+
+
+def make_console(
+    *,
+    mode: Mode = Mode.TELEOP,
+    script: Iterable[Decision] = (),
+    move_seconds: float = 0.0,
+    scene: sim.Scene | None = None,
+    config: RuntimeConfig | None = None,
+    stuck_probability: float = 0.0,
+) -> Console:
+    """A runtime on the course (or ``scene``) with a spy simulator and a scripted controller."""
+    picked = scene or sim.parse_scene(COURSE)
+    world = sim.World(picked, 0, seed=1, stuck_probability=stuck_probability)
+    driver = SpyDriver(
+        world,
+        Sensors(picked, seed=2),
+        move_seconds=move_seconds,
+        speed="max" if move_seconds == 0 else "real",
+    )
+    scripted = list(script)
+    console: Console
+
+    def controller(s: sim.Scene, m: Mode, w: ExplorationWeights) -> ScriptedController:
+        made = ScriptedController(
+            s.width,
+            s.height,
+            cell_m=s.cell_m,
+            mode=m,
+            weights=w,
+            script=scripted if not console.controllers else (),
+        )
+        console.controllers.append(made)
+        return made
+
+    console = Console(picked, driver, None)  # type: ignore[arg-type]
+    console.runtime = Runtime(
+        Bridge(driver, quiet_s=1.0),
+        picked,
+        controller,
+        mode=mode,
+        config=config or RuntimeConfig(),
+        robots=RobotFactory(move_seconds=move_seconds, seed=1),
+    )
+    return console
+
+
+def settings(**overrides: Any) -> Settings:
+    """Test settings: fixed tokens, no environment."""
+    values: dict[str, Any] = {**TOKENS, "speed": "max"}
+    values.update(overrides)
+    return Settings(**values)
+
+
+@contextlib.asynccontextmanager
+async def serving(console: Console, **overrides: Any) -> AsyncIterator[int]:
+    """Serve ``console``'s runtime with uvicorn on a free port; yields the port."""
+    config_settings = settings(**overrides)
+    app = create_app(config_settings, lambda: console.runtime)
+    config = uvicorn.Config(
+        app,
+        host="127.0.0.1",
+        port=0,
+        log_level="warning",
+        lifespan="on",
+        ws_max_size=config_settings.max_message_bytes,
+    )
+    server = uvicorn.Server(config)
+    task = asyncio.create_task(server.serve())
+    while not server.started:
+        await asyncio.sleep(0.01)
+        if task.done():
+            task.result()
+    port = server.servers[0].sockets[0].getsockname()[1]
+    try:
+        yield port
+    finally:
+        server.should_exit = True
+        await asyncio.wait_for(task, 10)
+
+
+class WsClient:
+    """A WebSocket client that reads everything and waits for a message that fits.
+
+    Messages read while waiting for another one stay unread: ``expect`` and ``request`` look
+    at those first, oldest first, so no reply or event is lost to the order of arrival.
+    """
+
+    def __init__(self, connection: ClientConnection) -> None:
+        self.connection = connection
+        self.seen: list[dict[str, Any]] = []
+        self._unread: list[dict[str, Any]] = []
+        self._next_id = 0
+
+    async def send(self, message: dict[str, Any] | str) -> int | None:
+        if isinstance(message, dict):
+            if "id" not in message:
+                self._next_id += 1
+                message = {**message, "id": self._next_id}
+            await self.connection.send(json.dumps(message))
+            return int(message["id"])
+        await self.connection.send(message)
+        return None
+
+    async def _take(
+        self, where: Callable[[dict[str, Any]], bool], timeout: float, what: str
+    ) -> dict[str, Any]:
+        for index, message in enumerate(self._unread):
+            if where(message):
+                return self._unread.pop(index)
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                kinds = [m["type"] for m in self.seen[-20:]]
+                raise AssertionError(f"no {what} in {timeout} s; last seen: {kinds}")
+            try:
+                text = await asyncio.wait_for(self.connection.recv(), left)
+            except TimeoutError:
+                continue
+            message = json.loads(text)
+            self.seen.append(message)
+            if where(message):
+                return message
+            self._unread.append(message)
+            del self._unread[:-2000]
+
+    async def expect(
+        self,
+        kind: str,
+        where: Callable[[dict[str, Any]], bool] = lambda m: True,
+        *,
+        timeout: float = 5.0,
+    ) -> dict[str, Any]:
+        """The first unread message of type ``kind`` for which ``where`` holds."""
+        return await self._take(lambda m: m["type"] == kind and where(m), timeout, kind)
+
+    async def state_after(self, command_id: int, *, timeout: float = 5.0) -> dict[str, Any]:
+        """The first ``state`` that reports the command ``command_id`` carried out."""
+        return await self.expect(
+            "state", lambda m: m["last_command_id"] == command_id, timeout=timeout
+        )
+
+    async def request(self, message: dict[str, Any], *, timeout: float = 5.0) -> dict[str, Any]:
+        """Send ``message`` and return its ``ack``, ``pong`` or ``error`` reply."""
+        request_id = await self.send(message)
+        return await self._take(
+            lambda m: m["type"] in ("ack", "error", "pong") and m.get("id") == request_id,
+            timeout,
+            f"reply to request {request_id}",
+        )
+
+    def drain(self) -> None:
+        """Forget the unread messages (wait for what comes from now on)."""
+        self._unread.clear()
+
+
+def ws_url(port: int, token: str | None, endpoint: str = "operator") -> str:
+    """The URL of an endpoint, with ``?token=`` when given."""
+    query = f"?token={token}" if token is not None else ""
+    return f"ws://127.0.0.1:{port}/ws/{endpoint}{query}"
+
+
+@contextlib.asynccontextmanager
+async def client(
+    port: int, token: str, endpoint: str = "operator", **options: Any
+) -> AsyncIterator[WsClient]:
+    """A connected client that has read its ``welcome``.
+
+    Its receive queue is unbounded: a test that stops reading must not stall the closing
+    handshake behind unread telemetry (websockets' backpressure would, for 10 s).
+    """
+    options.setdefault("max_queue", None)
+    async with websockets.connect(ws_url(port, token, endpoint), **options) as connection:
+        ws = WsClient(connection)
+        await ws.expect("welcome")
+        yield ws
+
+
+def run(coro: Any) -> Any:
+    """Drive one coroutine to its end on a fresh event loop (no pytest-asyncio here)."""
+    return asyncio.run(coro)

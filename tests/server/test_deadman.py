@@ -1,0 +1,191 @@
+"""The deadman, measured on real sockets with the simulator: a driving client that goes away,
+falls silent or lets go gets the robot an explicit STOP within 500 ms, and nothing moves
+again without a fresh command."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+
+from robot_bridge.types import MoveResult
+from sim.geometry import Heading, Pose
+from tests.server.console_helpers import (
+    OPERATOR,
+    Console,
+    WsClient,
+    client,
+    make_console,
+    run,
+    serving,
+)
+
+TRIES = 20
+LIMIT_S = 0.5
+
+
+async def _stop_after(console: Console, count: int, *, timeout: float = 3.0) -> float:
+    """When the driver heard a STOP beyond its first ``count``."""
+    deadline = time.monotonic() + timeout
+    while len(console.driver.stops) <= count:
+        assert time.monotonic() < deadline, "no STOP reached the driver"
+        await asyncio.sleep(0.002)
+    return console.driver.stops[count]
+
+
+async def _drive_a_little(ws: WsClient) -> float:
+    """Teleop at 10 Hz with keepalives in between, as the teleop page does; the last send."""
+    for _ in range(3):
+        await ws.send({"type": "teleop", "action": "rotate_left"})
+        await asyncio.sleep(0.05)
+        await ws.send({"type": "ping"})
+        await asyncio.sleep(0.05)
+    await ws.send({"type": "teleop", "action": "rotate_right"})
+    return time.monotonic()
+
+
+def test_closing_the_socket_mid_teleop_stops_the_robot_within_500_ms_20_of_20() -> None:
+    console = make_console()  # the simulator at full speed
+
+    async def main() -> list[float]:
+        latencies = []
+        async with serving(console) as port:
+            for _ in range(TRIES):
+                async with client(port, OPERATOR) as ws:
+                    await ws.request({"type": "take_control"})
+                    await _drive_a_little(ws)
+                    before = len(console.driver.stops)
+                    closed_at = time.monotonic()
+                stopped_at = await _stop_after(console, before)
+                latencies.append(stopped_at - closed_at)
+        return latencies
+
+    latencies = run(main())
+    assert len(latencies) == TRIES
+    assert all(0 <= latency <= LIMIT_S for latency in latencies), latencies
+    assert console.runtime.counts["deadman_stops"] == TRIES
+
+
+def test_a_silent_driver_gets_the_robot_stopped_within_500_ms_20_of_20() -> None:
+    console = make_console()
+
+    async def main() -> list[float]:
+        late = []
+        async with serving(console) as port, client(port, OPERATOR) as ws:
+            await ws.request({"type": "take_control"})
+            for _ in range(TRIES):
+                before = len(console.driver.stops)
+                moves = len(console.driver.moves)
+                last_sent = await _drive_a_little(ws)
+                stopped_at = await _stop_after(console, before)
+                # Silent for 500 ms is the trigger; the STOP must follow within 500 ms of it.
+                late.append(stopped_at - (last_sent + 0.5))
+                event = await ws.expect("event", lambda m: m["kind"] == "deadman_stop")
+                assert event["data"]["reason"] == "silent"
+                assert len(console.driver.moves) == moves + 4  # every step, then none
+                await asyncio.sleep(0.1)
+                assert len(console.driver.moves) == moves + 4  # no resume by itself
+        return late
+
+    late = run(main())
+    assert len(late) == TRIES
+    assert all(-0.01 <= delay <= LIMIT_S for delay in late), late
+
+
+def test_a_step_under_way_is_stopped_mid_step_when_the_driver_disconnects() -> None:
+    console = make_console(move_seconds=5.0)
+
+    async def main() -> float:
+        async with serving(console) as port:
+            async with client(port, OPERATOR) as ws:
+                await ws.request({"type": "take_control"})
+                await ws.request({"type": "teleop", "action": "forward"})
+                await asyncio.sleep(0.3)  # the wheels turn
+                assert console.runtime.snapshot().moving
+                closed_at = time.monotonic()
+            stopped = await _stop_after(console, 0)
+            while not console.driver.moves:
+                await asyncio.sleep(0.01)
+            return stopped - closed_at
+
+    latency = run(main())
+    assert latency <= LIMIT_S
+    assert console.driver.moves[0][2] is MoveResult.STOPPED
+    assert console.driver.world.pose == Pose(1, 1, Heading.E)  # it never reached the next cell
+
+
+def test_a_step_under_way_is_stopped_mid_step_when_the_driver_falls_silent() -> None:
+    console = make_console(move_seconds=5.0)
+
+    async def main() -> float:
+        async with serving(console) as port, client(port, OPERATOR) as ws:
+            await ws.request({"type": "take_control"})
+            sent = time.monotonic()
+            await ws.send({"type": "teleop", "action": "forward"})
+            stopped = await _stop_after(console, 0)
+            result = await ws.expect("event", lambda m: m["kind"] == "move_finished")
+            assert result["data"]["result"] == "stopped"
+            return stopped - sent
+
+    silence = run(main())
+    assert 0.5 <= silence <= 0.5 + LIMIT_S
+    assert console.driver.world.pose == Pose(1, 1, Heading.E)
+
+
+def test_a_driver_that_keeps_alive_finishes_its_step() -> None:
+    console = make_console(move_seconds=1.0)
+
+    async def main() -> dict[str, object]:
+        async with serving(console) as port, client(port, OPERATOR) as ws:
+            await ws.request({"type": "take_control"})
+            await ws.send({"type": "teleop", "action": "forward"})
+            for _ in range(12):  # 1.2 s of pings every 100 ms, as while a key is held
+                await asyncio.sleep(0.1)
+                await ws.send({"type": "ping"})
+            moved = await ws.expect("event", lambda m: m["kind"] == "move_finished")
+            await ws.request({"type": "teleop", "action": "stop"})
+            return moved
+
+    moved = run(main())
+    assert moved["data"]["result"] == "done"
+    assert console.runtime.counts["deadman_stops"] == 0
+    assert console.driver.world.pose == Pose(2, 1, Heading.E)
+
+
+def test_releasing_control_mid_step_stops_the_robot_at_once() -> None:
+    console = make_console(move_seconds=5.0)
+
+    async def main() -> float:
+        async with serving(console) as port, client(port, OPERATOR) as ws:
+            await ws.request({"type": "take_control"})
+            await ws.request({"type": "teleop", "action": "forward"})
+            await asyncio.sleep(0.1)
+            released = time.monotonic()
+            await ws.request({"type": "release_control"})
+            stopped = await _stop_after(console, 0)
+            event = await ws.expect("event", lambda m: m["kind"] == "deadman_stop")
+            assert event["data"]["reason"] == "released"
+            return stopped - released
+
+    assert run(main()) <= LIMIT_S
+
+
+def test_a_command_older_than_500_ms_when_the_robot_is_free_is_dropped() -> None:
+    console = make_console(move_seconds=1.0)
+
+    async def main() -> dict[str, object]:
+        async with serving(console) as port, client(port, OPERATOR) as ws:
+            await ws.request({"type": "take_control"})
+            await ws.request({"type": "teleop", "action": "forward"})
+            await asyncio.sleep(0.1)
+            queued = await ws.request({"type": "teleop", "action": "rotate_left"})
+            for _ in range(12):
+                await asyncio.sleep(0.1)
+                await ws.send({"type": "ping"})
+            dropped = await ws.expect("error", lambda m: m["code"] == "command_dropped")
+            assert dropped["id"] == queued["id"]
+            await ws.request({"type": "teleop", "action": "stop"})
+            return dropped
+
+    dropped = run(main())
+    assert "ms old" in str(dropped["detail"])
+    assert [a.value for _, a, _ in console.driver.moves] == ["forward"]

@@ -1,0 +1,103 @@
+"""The runtime's loop with a scripted controller: sense → observe → decide → act or prompt
+→ publish, the recorder hook, the end of a session, shutdown stopping the robot first."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from robot_bridge.types import Action, MoveResult
+from server.control import Role
+from server.deliberation.decisions import ActionDecision, ExitScene, Mode, Tag
+from server.errors import CommandError
+from server.events import Event
+from tests.server.console_helpers import make_console, run
+
+
+class ListRecorder:
+    """A recorder hook that keeps every event."""
+
+    def __init__(self) -> None:
+        self.events: list[Event] = []
+
+    def record(self, event: Event) -> None:
+        self.events.append(event)
+
+
+def test_the_loop_acts_tags_and_ends_the_session_and_the_recorder_hears_everything() -> None:
+    console = make_console(
+        mode=Mode.SEMI_AUTO,
+        script=[
+            ActionDecision(Action.FORWARD, "explore east"),
+            ActionDecision(Action.ROTATE_RIGHT, "face south"),
+            Tag((3, 2), 0.9),
+            ExitScene("all explored"),
+        ],
+    )
+    recorder = ListRecorder()
+
+    async def main() -> None:
+        runtime = console.runtime
+        await runtime.start()
+        runtime.add_recorder(recorder)
+        for _ in range(200):
+            if runtime.snapshot().done:
+                break
+            await asyncio.sleep(0.01)
+        snapshot = runtime.snapshot()
+        assert snapshot.done and snapshot.victims == ((3, 2),)
+        await runtime.close()
+
+    run(main())
+    assert console.controller.feedbacks == [
+        (Action.FORWARD, MoveResult.DONE),
+        (Action.ROTATE_RIGHT, MoveResult.DONE),
+    ]
+    kinds = [e.kind for e in recorder.events]
+    assert "victim_tagged" in kinds and kinds.count("move_finished") == 2
+    assert kinds.index("session_ended") > kinds.index("victim_tagged")
+    seqs = [e.seq for e in recorder.events]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # none lost
+    assert console.driver.stops, "leaving the scene stops the robot"
+
+
+def test_shutdown_stops_a_move_under_way_before_closing() -> None:
+    console = make_console(move_seconds=5.0)
+
+    async def main() -> None:
+        runtime = console.runtime
+        await runtime.start()
+        operator = runtime.connect("op", Role.OPERATOR)
+        await runtime.take_control(operator)
+        await runtime.teleop(operator, Action.FORWARD)
+        await asyncio.sleep(0.2)
+        assert runtime.snapshot().moving
+        await asyncio.wait_for(runtime.close(), 2.0)
+
+    run(main())
+    assert console.driver.moves[0][2] is MoveResult.STOPPED
+    assert console.driver.health().state.value == "closed"
+
+
+def test_a_teleop_command_in_semi_auto_is_refused_and_the_mode_switch_lets_it_through() -> None:
+    console = make_console(mode=Mode.SEMI_AUTO)
+
+    async def main() -> None:
+        runtime = console.runtime
+        await runtime.start()
+        operator = runtime.connect("op", Role.OPERATOR)
+        await runtime.take_control(operator)
+        with pytest.raises(CommandError) as refused:
+            await runtime.teleop(operator, Action.FORWARD)
+        assert refused.value.code == "not_driving_mode"
+        await runtime.set_mode(operator, Mode.TELEOP)
+        await runtime.teleop(operator, Action.FORWARD)
+        for _ in range(100):
+            if console.driver.moves:
+                break
+            await asyncio.sleep(0.01)
+        await runtime.close()
+
+    run(main())
+    assert [a for _, a, _ in console.driver.moves] == [Action.FORWARD]

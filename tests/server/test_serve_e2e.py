@@ -1,0 +1,150 @@
+"""End to end: ``hri-console serve`` in a subprocess on free ports; a client drives in
+teleop, switches modes, and in semi_auto answers every prompt while the robot explores
+scene A; Ctrl-C stops the console cleanly."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from tests.server.console_helpers import EXPERIMENTER, TOKENS, WsClient, client
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+@pytest.fixture
+def served() -> Iterator[tuple[int, subprocess.Popen[str]]]:
+    port, viser = _free_port(), _free_port()
+    env = {**os.environ, **{f"HRI_{k.upper()}": v for k, v in TOKENS.items()}}
+    process = subprocess.Popen(
+        [
+            *(sys.executable, "-m", "server.cli", "serve", "--http-port", str(port)),
+            *("--viser-port", str(viser), "--scene", "A", "--speed", "max"),
+            *("--mode", "teleop", "--brain", "frontier"),
+        ],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    assert process.stdout is not None
+    lines = []
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        line = process.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if line.startswith("ready"):
+            break
+    assert lines and lines[-1].startswith("ready"), "".join(lines)
+    text = "".join(lines)
+    assert f"ws://127.0.0.1:{port}/ws/operator?token={TOKENS['operator_token']}" in text
+    assert f"http://127.0.0.1:{port}/docs" in text
+    try:
+        yield port, process
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait(10)
+        process.stdout.close()
+
+
+async def _drive_until_free(ws: WsClient) -> None:
+    """After a takeover: drive (turning, then forward) until the controller has it back."""
+    for step in range(40):
+        action = "forward" if step % 2 else "rotate_left"
+        reply = await ws.request({"type": "teleop", "action": action})
+        state = await ws.state_after(reply["id"])
+        if not state["operator_driving"]:
+            return
+    raise AssertionError("the controller never took the robot back")
+
+
+async def _answer(ws: WsClient, prompt: dict[str, Any]) -> str:
+    """A scripted operator: tag likely victims, follow the robot's direction, take over."""
+    if prompt["kind"] == "victim":
+        answer = "tag" if (prompt["p"] or 0) >= 0.5 else "reject"
+    elif prompt["kind"] == "direction":
+        answer = "N"
+    else:
+        answer = "take_control"
+    reply = await ws.request(
+        {"type": "prompt_response", "prompt_id": prompt["prompt_id"], "response": answer}
+    )
+    assert reply["type"] == "ack", reply
+    again = await ws.request(
+        {"type": "prompt_response", "prompt_id": prompt["prompt_id"], "response": answer}
+    )
+    assert again["code"] == "prompt_closed"
+    if answer == "take_control":
+        await _drive_until_free(ws)
+    return answer
+
+
+def test_serve_drives_switches_modes_and_explores_scene_a_answering_prompts(
+    served: tuple[int, subprocess.Popen[str]],
+) -> None:
+    port, process = served
+
+    async def main() -> dict[str, Any]:
+        async with client(port, TOKENS["operator_token"]) as ws:
+            await ws.request({"type": "hello", "client": "e2e", "version": "1"})
+            assert (await ws.request({"type": "take_control"}))["type"] == "ack"
+            start = (await ws.expect("state"))["pose"]
+            for action in ("rotate_left", "rotate_left", "forward", "rotate_right"):
+                reply = await ws.request({"type": "teleop", "action": action})
+                assert reply["type"] == "ack", reply
+                teleop_state = await ws.state_after(reply["id"])
+            assert teleop_state["counts"]["operator_moves"] == 4
+            assert teleop_state["pose"] != start
+            await ws.request({"type": "set_mode", "mode": "autonomous"})
+            await ws.expect("state", lambda m: m["mode"] == "autonomous")
+            await ws.request({"type": "set_mode", "mode": "semi_auto"})
+            await ws.expect("state", lambda m: m["mode"] == "semi_auto")
+            answers: list[str] = []
+            deadline = time.monotonic() + 45
+            state = teleop_state
+            while time.monotonic() < deadline:
+                prompt = next((m for m in ws._unread if m["type"] == "prompt"), None)
+                if prompt is not None:
+                    ws._unread.remove(prompt)
+                    answers.append(await _answer(ws, prompt))
+                    continue
+                ws._unread[:] = [m for m in ws._unread if m["type"] != "state"]
+                state = await ws.expect("state")
+                if state["done"] or state["coverage"] >= 0.5:
+                    break
+            ws.drain()
+            return {"answers": answers, "state": state, "teleop": teleop_state}
+
+    result = asyncio.run(main())
+    state, teleop = result["state"], result["teleop"]
+    assert state["counts"]["moves"] > teleop["counts"]["moves"] + 20  # the controller drove
+    assert state["coverage"] >= 0.5 or state["done"], state
+    assert state["coverage"] > teleop["coverage"]
+    with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10) as rest:
+        status = rest.get("/api/status", headers={"Authorization": f"Bearer {EXPERIMENTER}"})
+        assert status.json()["mode"] == "semi_auto"
+    process.send_signal(signal.SIGINT)
+    out, _ = process.communicate(timeout=20)
+    assert process.returncode == 0, out
+    assert "stopped: the robot first" in out

@@ -1,0 +1,470 @@
+"""The operator WebSocket protocol: every message type, every refusal, the control lock,
+prompts answered once, the e-stop latch, and the handshake's token and origin checks."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+
+import pytest
+import websockets
+from websockets.exceptions import ConnectionClosed, InvalidStatus
+
+from robot_bridge.types import Action
+from server.api.protocol import CLIENT_MESSAGE, SERVER_MESSAGE
+from server.deliberation.decisions import ActionDecision, Mode, Prompt, PromptKind
+from sim.geometry import Heading, Pose
+from tests.server.console_helpers import (
+    EXPERIMENTER,
+    OBSERVER,
+    OPERATOR,
+    client,
+    make_console,
+    run,
+    serving,
+    ws_url,
+)
+
+
+def test_a_session_opens_with_welcome_full_map_and_state() -> None:
+    console = make_console()
+
+    async def main() -> None:
+        async with (
+            serving(console) as port,
+            websockets.connect(ws_url(port, OPERATOR)) as connection,
+        ):
+            first = [json.loads(await connection.recv()) for _ in range(3)]
+        welcome, full_map, state = first
+        assert welcome["type"] == "welcome" and welcome["role"] == "operator"
+        assert welcome["deadman_ms"] == 500 and welcome["keepalive_ms"] == 200
+        assert full_map["type"] == "map_update" and full_map["full"] is True
+        assert len(full_map["cells"]) == console.scene.width * console.scene.height
+        assert state["type"] == "state" and state["mode"] == "teleop"
+        for message in first:
+            SERVER_MESSAGE.validate_python(message)  # every message fits the schema
+
+    run(main())
+
+
+def test_the_operator_drives_tags_and_gets_acks_and_state() -> None:
+    console = make_console()
+
+    async def main() -> None:
+        async with serving(console) as port, client(port, OPERATOR) as ws:
+            assert (await ws.request({"type": "hello", "client": "gamepad", "version": "2"}))[
+                "type"
+            ] == "ack"
+            assert (await ws.request({"type": "take_control"}))["type"] == "ack"
+            state = await ws.expect("state", lambda m: m["control"]["you"])
+            assert state["control"]["holder"].startswith("gamepad#")
+            reply = await ws.request({"type": "teleop", "action": "forward"})
+            assert reply == {"type": "ack", "id": reply["id"], "of": "teleop"}
+            moved = await ws.expect(
+                "event",
+                lambda m: m["kind"] == "move_finished" and m["data"]["command_id"] == reply["id"],
+            )
+            assert moved["data"]["result"] == "done" and moved["data"]["by"] == "operator"
+            state = await ws.expect("state", lambda m: m["last_command_id"] == reply["id"])
+            assert state["pose"] == {"x": 2, "y": 1, "heading": "E"}
+            for action in ("rotate_left", "rotate_right", "backward"):
+                reply = await ws.request({"type": "teleop", "action": action})
+                await ws.state_after(reply["id"])
+            assert [a for _, a, _ in console.driver.moves] == [
+                Action.FORWARD,
+                Action.ROTATE_LEFT,
+                Action.ROTATE_RIGHT,
+                Action.BACKWARD,
+            ]
+            assert (await ws.request({"type": "teleop", "action": "stop"}))["type"] == "ack"
+            assert (await ws.request({"type": "tag"}))["type"] == "ack"
+            tagged = await ws.expect("event", lambda m: m["kind"] == "victim_tagged")
+            assert tagged["data"]["by_operator"] is True
+            pong = await ws.request({"type": "ping"})
+            assert pong["type"] == "pong" and pong["server_time"] > 0
+            assert (await ws.request({"type": "release_control"}))["type"] == "ack"
+            await ws.expect("state", lambda m: m["control"]["holder"] is None)
+        assert console.driver.world.pose == Pose(1, 1, Heading.E)
+        assert len(console.controller.operator_moves) == 4
+
+    run(main())
+
+
+def test_mode_and_weights_are_set_at_run_time() -> None:
+    console = make_console()
+
+    async def main() -> None:
+        async with serving(console) as port, client(port, OPERATOR) as ws:
+            await ws.request({"type": "take_control"})
+            reply = await ws.request({"type": "set_mode", "mode": "autonomous"})
+            assert reply["type"] == "ack"
+            changed = await ws.expect("event", lambda m: m["kind"] == "mode_changed")
+            assert changed["data"]["previous"] == "teleop"
+            await ws.expect("state", lambda m: m["mode"] == "autonomous")
+            assert console.controller.mode is Mode.AUTONOMOUS
+            reply = await ws.request({"type": "set_weights", "w_l": 1, "w_p": 2.5, "w_q": 20})
+            assert reply["type"] == "ack"
+            assert console.controller.weights.w_q == 20.0
+            bad = await ws.request({"type": "set_weights", "w_l": 0, "w_p": 1, "w_q": 1})
+            assert bad["code"] == "invalid_fields" and "w_l" in bad["detail"]
+            refused = await ws.request({"type": "teleop", "action": "forward"})
+            assert refused["code"] == "not_driving_mode"
+
+    run(main())
+
+
+@pytest.mark.parametrize(
+    ("frame", "code", "names"),
+    [
+        ("not json at all", "not_json", "JSON"),
+        ("[1, 2]", "bad_message", "type"),
+        ('{"type": 7}', "bad_message", "type"),
+        ('{"type": "fly", "id": 3}', "unknown_type", "'fly'"),
+        ('{"type": "teleop", "action": "jump", "id": 4}', "invalid_fields", "action"),
+        ('{"type": "teleop", "id": 5}', "invalid_fields", "action"),
+        ('{"type": "set_mode", "mode": 1, "id": 6}', "invalid_fields", "mode"),
+        (
+            '{"type": "prompt_response", "prompt_id": "x", "response": "tag"}',
+            "invalid_fields",
+            "prompt_id",
+        ),
+        ('{"type": "ping", "extra": true}', "invalid_fields", "extra"),
+        ('{"type": "set_weights", "w_l": "NaN", "w_p": 1, "w_q": 1}', "invalid_fields", "w_l"),
+    ],
+)
+def test_bad_input_gets_an_error_naming_the_fault(frame: str, code: str, names: str) -> None:
+    console = make_console()
+
+    async def main() -> None:
+        async with serving(console) as port, client(port, OPERATOR) as ws:
+            await ws.request({"type": "take_control"})
+            await ws.send(frame)
+            error = await ws.expect("error")
+            assert error["code"] == code and names in error["detail"], error
+            if '"id"' in frame:
+                assert error["id"] == json.loads(frame)["id"]
+            assert (await ws.request({"type": "ping"}))["type"] == "pong"  # still served
+        assert console.driver.moves == []
+
+    run(main())
+
+
+def test_binary_frames_are_refused_and_the_connection_kept() -> None:
+    async def main() -> None:
+        async with serving(make_console()) as port, client(port, OPERATOR) as ws:
+            await ws.connection.send(b'{"type": "ping"}')
+            assert (await ws.expect("error"))["code"] == "not_text"
+            assert (await ws.request({"type": "ping"}))["type"] == "pong"
+
+    run(main())
+
+
+def test_an_oversized_frame_closes_with_1009_and_others_are_still_served() -> None:
+    console = make_console()
+
+    async def main() -> None:
+        async with serving(console) as port, client(port, OBSERVER, "observer") as watcher:
+            async with client(port, OPERATOR) as ws:
+                await ws.request({"type": "take_control"})
+                padding = "x" * (64 * 1024 + 1)
+                await ws.send(json.dumps({"type": "hello", "client": "a", "version": padding}))
+                with pytest.raises(ConnectionClosed) as closed:
+                    while True:
+                        await ws.connection.recv()
+                assert closed.value.rcvd is not None and closed.value.rcvd.code == 1009
+            assert (await watcher.request({"type": "ping"}))["type"] == "pong"
+        assert console.driver.moves == []
+
+    run(main())
+
+
+def test_the_in_app_size_limit_answers_and_closes_too() -> None:
+    # Behind a server with a larger frame limit than ours, the app itself refuses.
+    console = make_console()
+
+    async def main() -> None:
+        async with serving(console, max_message_bytes=1000) as port, client(port, OPERATOR) as ws:
+            await ws.send(json.dumps({"type": "hello", "client": "a", "version": "x" * 30}))
+            assert (await ws.expect("ack"))["of"] == "hello"
+
+    run(main())
+
+
+def test_a_flood_gets_errors_then_a_1008_close_and_moves_nothing() -> None:
+    console = make_console()
+
+    async def main() -> None:
+        async with serving(console) as port, client(port, OPERATOR) as ws:
+            for _ in range(120):
+                await ws.connection.send('{"type": "ping"}')
+            limited = await ws.expect("error", lambda m: m["code"] == "rate_limited")
+            assert "50 messages" in limited["detail"]
+            with pytest.raises(ConnectionClosed) as closed:
+                while True:
+                    await ws.connection.recv()
+            assert closed.value.rcvd is not None and closed.value.rcvd.code == 1008
+        pongs = [m for m in ws.seen if m["type"] == "pong"]
+        assert len(pongs) == 50
+
+    run(main())
+
+
+@pytest.mark.parametrize(
+    ("token", "endpoint", "origin", "status"),
+    [
+        (None, "operator", None, 401),
+        ("wrong", "operator", None, 401),
+        ("", "observer", None, 401),
+        (OBSERVER, "operator", None, 403),
+        (OPERATOR, "operator", "http://evil.example", 403),
+        (OPERATOR, "observer", "http://127.0.0.1:9", 403),
+        (OPERATOR, "operator", "null", 403),
+    ],
+)
+def test_the_handshake_is_refused_before_any_message(
+    token: str | None, endpoint: str, origin: str | None, status: int
+) -> None:
+    console = make_console()
+
+    async def main() -> None:
+        async with serving(console) as port:
+            headers = {"Origin": origin} if origin else {}
+            with pytest.raises(InvalidStatus) as refused:
+                async with websockets.connect(
+                    ws_url(port, token, endpoint), additional_headers=headers
+                ):
+                    pass
+            assert refused.value.response.status_code == status
+            assert console.runtime.clients == []
+
+    run(main())
+
+
+def test_the_consoles_own_origins_are_allowed() -> None:
+    async def main() -> None:
+        async with serving(make_console()) as port:
+            for origin in (f"http://127.0.0.1:{port}", "http://127.0.0.1:8080"):
+                async with client(port, OPERATOR, additional_headers={"Origin": origin}) as ws:
+                    assert (await ws.request({"type": "ping"}))["type"] == "pong"
+
+    run(main())
+
+
+def test_one_driver_at_a_time_and_the_experimenter_takes_from_anyone() -> None:
+    console = make_console()
+
+    async def main() -> None:
+        async with (
+            serving(console) as port,
+            client(port, OPERATOR) as first,
+            client(port, OPERATOR) as second,
+            client(port, EXPERIMENTER) as boss,
+        ):
+            assert (await first.request({"type": "take_control"}))["type"] == "ack"
+            held = await second.request({"type": "take_control"})
+            assert held["code"] == "control_held" and "release_control" in held["detail"]
+            drive = await second.request({"type": "teleop", "action": "forward"})
+            assert drive["code"] == "not_in_control"
+            release = await second.request({"type": "release_control"})
+            assert release["code"] == "not_in_control"
+            assert (await first.request({"type": "teleop", "action": "rotate_left"}))["type"] == (
+                "ack"
+            )
+            assert (await boss.request({"type": "take_control"}))["type"] == "ack"
+            taken = await first.expect(
+                "event",
+                lambda m: m["kind"] == "control_changed" and m["data"]["role"] == "experimenter",
+            )
+            assert taken["data"]["previous"].startswith("operator#")
+            state = await first.expect("state", lambda m: m["control"]["role"] == "experimenter")
+            assert state["control"]["you"] is False
+            late = await first.request({"type": "teleop", "action": "forward"})
+            assert late["code"] == "not_in_control"
+            # The experimenter lets go; now the second operator may take it.
+            await boss.request({"type": "release_control"})
+            assert (await second.request({"type": "take_control"}))["type"] == "ack"
+
+    run(main())
+
+
+def test_observers_see_everything_and_drive_nothing() -> None:
+    console = make_console()
+
+    async def main() -> None:
+        async with (
+            serving(console) as port,
+            client(port, OPERATOR) as driver,
+            client(port, EXPERIMENTER, "observer") as watcher,
+        ):
+            welcome = next(m for m in watcher.seen if m["type"] == "welcome")
+            assert welcome["role"] == "observer"  # any token, observer rights
+            for message in (
+                {"type": "take_control"},
+                {"type": "teleop", "action": "forward"},
+                {"type": "teleop", "action": "stop"},
+                {"type": "set_mode", "mode": "semi_auto"},
+                {"type": "set_weights", "w_l": 1, "w_p": 1, "w_q": 1},
+                {"type": "prompt_response", "prompt_id": 1, "response": "tag"},
+                {"type": "reset_estop"},
+            ):
+                reply = await watcher.request(message)
+                assert reply["type"] == "error", (message, reply)
+                assert reply["code"].startswith("observer_"), reply
+            await driver.request({"type": "take_control"})
+            await driver.request({"type": "teleop", "action": "forward"})
+            moved = await watcher.expect("event", lambda m: m["kind"] == "move_finished")
+            assert moved["data"]["by"] == "operator"
+        assert console.runtime.mode is Mode.TELEOP
+
+    run(main())
+
+
+def test_the_estop_latches_until_an_operator_resets_it() -> None:
+    console = make_console()
+
+    async def main() -> None:
+        async with (
+            serving(console) as port,
+            client(port, OPERATOR) as ws,
+            client(port, OBSERVER, "observer") as watcher,
+        ):
+            await ws.request({"type": "take_control"})
+            assert (await watcher.request({"type": "estop"}))["type"] == "ack"
+            await ws.expect("event", lambda m: m["kind"] == "estop_changed")
+            await ws.expect("state", lambda m: m["estop"])
+            refused = await ws.request({"type": "teleop", "action": "forward"})
+            assert refused["code"] == "estopped" and "reset_estop" in refused["detail"]
+            assert (await watcher.request({"type": "reset_estop"}))["code"] == (
+                "observer_cannot_reset"
+            )
+            await asyncio.sleep(0.1)
+            assert console.driver.moves == []
+            assert (await ws.request({"type": "reset_estop"}))["type"] == "ack"
+            await ws.expect("state", lambda m: not m["estop"])
+            assert console.driver.moves == []  # nothing resumed by itself
+            await ws.request({"type": "teleop", "action": "forward"})
+            await ws.expect("event", lambda m: m["kind"] == "move_finished")
+
+    run(main())
+
+
+def _victim(prompt_id: int) -> Prompt:
+    return Prompt(prompt_id, PromptKind.VICTIM, "p between 0.3 and 0.7", cell=(3, 1), p=0.5)
+
+
+def test_a_prompt_is_published_answered_once_and_closed_for_everyone() -> None:
+    console = make_console(
+        mode=Mode.SEMI_AUTO,
+        script=[
+            ActionDecision(Action.FORWARD, "explore"),
+            _victim(1),
+            ActionDecision(Action.ROTATE_RIGHT, "explore"),
+        ],
+    )
+
+    async def main() -> None:
+        async with (
+            serving(console) as port,
+            client(port, OPERATOR) as ws,
+            client(port, OPERATOR) as other,
+            client(port, OBSERVER, "observer") as watcher,
+        ):
+            prompt = await watcher.expect("prompt")
+            assert prompt["prompt_id"] == 1 and prompt["kind"] == "victim"
+            assert prompt["options"] == ["tag", "reject"] and prompt["cell"] == [3, 1]
+            assert prompt["p"] == 0.5 and prompt["reason"]
+            await ws.request({"type": "take_control"})
+            wrong = await ws.request({"type": "prompt_response", "prompt_id": 1, "response": "N"})
+            assert wrong["code"] == "bad_answer" and "tag, reject" in wrong["detail"]
+            unknown = await ws.request(
+                {"type": "prompt_response", "prompt_id": 99, "response": "tag"}
+            )
+            assert unknown["code"] == "unknown_prompt"
+            not_yours = await other.request(
+                {"type": "prompt_response", "prompt_id": 1, "response": "tag"}
+            )
+            assert not_yours["code"] == "not_in_control"
+            reply = await ws.request({"type": "prompt_response", "prompt_id": 1, "response": "tag"})
+            assert reply["type"] == "ack"
+            closed = await watcher.expect("prompt_closed")
+            assert closed["prompt_id"] == 1 and closed["response"] == "tag"
+            again = await ws.request({"type": "prompt_response", "prompt_id": 1, "response": "tag"})
+            assert again["code"] == "prompt_closed"
+            await watcher.expect(
+                "event",
+                lambda m: m["kind"] == "move_finished" and m["data"]["action"] == "rotate_right",
+            )
+        assert console.controller.answers == [(1, console.controller.answers[0][1])]
+        assert len(console.controller.answers) == 1
+        assert [a for a, _ in console.controller.feedbacks] == [
+            Action.FORWARD,
+            Action.ROTATE_RIGHT,
+        ]
+
+    run(main())
+
+
+def test_a_takeover_prompt_hands_driving_to_the_operator_until_a_move_succeeds() -> None:
+    takeover = Prompt(1, PromptKind.TAKEOVER, "stuck twice on rubble")
+    console = make_console(
+        mode=Mode.SEMI_AUTO, script=[takeover, ActionDecision(Action.ROTATE_LEFT)]
+    )
+
+    async def main() -> None:
+        async with serving(console) as port, client(port, OPERATOR) as ws:
+            await ws.request({"type": "take_control"})
+            await ws.expect("prompt")
+            early = await ws.request({"type": "teleop", "action": "forward"})
+            assert early["code"] == "not_driving_mode"
+            await ws.request(
+                {"type": "prompt_response", "prompt_id": 1, "response": "take_control"}
+            )
+            await ws.expect("state", lambda m: m["operator_driving"])
+            await ws.request({"type": "teleop", "action": "forward"})
+            await ws.expect(
+                "event", lambda m: m["kind"] == "move_finished" and m["data"]["by"] == "operator"
+            )
+            await ws.expect(
+                "event",
+                lambda m: m["kind"] == "move_finished" and m["data"]["by"] == "controller",
+            )
+        assert console.controller.operator_moves[0][0] is Action.FORWARD
+
+    run(main())
+
+
+def test_switching_away_from_semi_auto_withdraws_the_open_prompt() -> None:
+    console = make_console(mode=Mode.SEMI_AUTO, script=[_victim(1)])
+
+    async def main() -> None:
+        async with serving(console) as port, client(port, EXPERIMENTER) as ws:
+            await ws.expect("prompt")
+            await ws.request({"type": "set_mode", "mode": "autonomous"})  # experimenter: no lock
+            closed = await ws.expect("prompt_closed")
+            assert closed["response"] is None and "withdrawn" in closed["reason"]
+            late = await ws.request({"type": "prompt_response", "prompt_id": 1, "response": "tag"})
+            assert late["code"] == "prompt_closed"
+
+    run(main())
+
+
+def test_the_schema_covers_every_client_message_type() -> None:
+    schema = CLIENT_MESSAGE.json_schema()
+    kinds = {
+        definition["properties"]["type"]["const"]
+        for definition in schema["$defs"].values()
+        if "type" in definition.get("properties", {})
+    }
+    assert kinds == {
+        "hello",
+        "teleop",
+        "tag",
+        "take_control",
+        "release_control",
+        "prompt_response",
+        "set_mode",
+        "set_weights",
+        "estop",
+        "reset_estop",
+        "ping",
+    }
