@@ -11,6 +11,8 @@ from rich.table import Table
 
 from robot_bridge.commands import robot_check, robot_emulator
 from server.errors import ConsoleError
+from server.evaluate_cmd import evaluate
+from server.train_cmd import train_command
 from sim import SceneFormatError, SimError, load_scene, resolve_scene
 
 app = typer.Typer(
@@ -25,6 +27,8 @@ app.add_typer(scene_app, name="scene")
 app.add_typer(sim_app, name="sim")
 app.command("robot-emulator")(robot_emulator)
 app.command("robot-check")(robot_check)
+app.command("evaluate")(evaluate)
+app.command("train")(train_command)
 
 # soft_wrap: paths and error messages stay on one line, to be copied and searched.
 out = Console(soft_wrap=True)

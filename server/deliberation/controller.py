@@ -29,7 +29,7 @@ import numpy as np
 
 from robot_bridge.types import Action, MoveResult, SensorFrame
 from server.deliberation.belief import BeliefMap
-from server.deliberation.cells import CELLS_OF_INTEREST, CellBelief
+from server.deliberation.cells import CELLS_OF_INTEREST, PASSABLE, CellBelief
 from server.deliberation.decisions import (
     ActionDecision,
     Decision,
@@ -83,8 +83,12 @@ class Brain(Protocol):
     """What the controller needs of a learner or a rule (see ``maxq.agent.MaxQAgent``)."""
 
     learning: bool
-    identifying: bool
     last_path: tuple[Node, ...]
+
+    @property
+    def identifying(self) -> bool:
+        """Whether the running leaf serves victim identification."""
+        ...
 
     def choose(self, s: Situation, *, shield: bool = False) -> Node: ...
     def reward(self, value: float, steps: int = 1) -> None: ...
@@ -120,8 +124,15 @@ class Controller:
     ``brain`` defaults to a greedy ``MaxQAgent`` over ``policy``'s tables (an untrained,
     all-zero one if ``policy`` is ``None``; the runtime passes the shipped policy).
     ``shield`` keeps moves to cells known passable (default on; training turns it off so
-    that collisions teach). ``stuck_after``: consecutive slips that count as stuck, 2 — one
-    slip is the rubble's 15 % chance, two in a row (2 %) means the robot needs help.
+    that collisions teach). ``refuse_early_exit`` (training): an exit while the judge knows
+    the scene is not fully explored earns its −10 but does not end the run, so that the
+    early, random trials explore instead of ending at once. ``stuck_after``: consecutive
+    slips that count as stuck, 2 — one slip is the rubble's 15 % chance, two in a row (2 %)
+    means the robot needs help. ``pick``: how NUR picks its target — ``"biased"`` (default):
+    the nearest cell of interest, where D_E's region (eqs. 7–10) wins ties and any plan at
+    most ``slack`` steps longer; ``"nearest"``: the nearest cell of D_E's region;
+    ``"value"``: its cell of highest ω·λ·δ. ``sticky``: keep a target until it is resolved
+    (default off: re-choose at every decision, as new cells come into view).
     ``ambiguity``: two best region utilities within this share of each other are a tie the
     operator may break, 0.05. ``autonomous_tag_p``: in autonomous mode, an uncertain victim
     is tagged at or above this ``p``, 0.5 (the middle of the uncertain band), else dismissed.
@@ -139,12 +150,15 @@ class Controller:
         weights: ExplorationWeights | None = None,
         coefficients: ExplorationCoefficients | None = None,
         explorer: Literal["direction", "frontier"] | None = None,
-        pick: Literal["nearest", "value"] = "nearest",
+        pick: Literal["biased", "nearest", "value"] = "biased",
+        slack: int = 0,
+        sticky: bool = False,
         rewards: Rewards | None = None,
         victim_params: VictimParams | None = None,
         terrain: TerrainThresholds | None = None,
         judge: Judge | None = None,
         shield: bool = True,
+        refuse_early_exit: bool = False,
         stuck_after: int = 2,
         ambiguity: float = 0.05,
         autonomous_tag_p: float = 0.5,
@@ -162,22 +176,30 @@ class Controller:
             raise ValueError(f"autonomous_tag_p = {autonomous_tag_p!r}: must lie in [0, 1]")
         self.tracker = VictimTracker(self.victim_params, cell_m=cell_m)
         if brain is None:
-            from server.deliberation.maxq.agent import MaxQAgent
-            from server.deliberation.maxq.learner import MaxQTables
+            if policy is None:
+                from server.deliberation.maxq.agent import MaxQAgent
+                from server.deliberation.maxq.learner import MaxQTables
 
-            tables = MaxQTables()
-            if policy is not None:
-                tables = policy.maxq_tables()
-            brain = MaxQAgent(tables, rng=np.random.default_rng(seed), learning=False)
+                brain = MaxQAgent(MaxQTables(), rng=np.random.default_rng(seed), learning=False)
+            else:
+                brain = policy.brain("maxq", seed=seed)
         self.brain: Brain = brain
         self.explorer = explorer or getattr(brain, "explorer", "direction")
+        if pick not in ("biased", "nearest", "value"):
+            raise ValueError(f"pick = {pick!r}: expected 'biased', 'nearest' or 'value'")
+        if slack < 0:
+            raise ValueError(f"slack = {slack!r}: must be ≥ 0 steps")
         self.pick = pick
+        self.slack = slack
+        self.sticky = sticky
         self._mode = mode
         self.weights = weights or ExplorationWeights()
         self.coefficients = coefficients or ExplorationCoefficients()
         self.rewards = rewards or Rewards()
         self.judge = judge
         self.shield = shield
+        self.refuse_early_exit = refuse_early_exit
+        self.refused_exits = 0
         self.stuck_after = stuck_after
         self.ambiguity = ambiguity
         self.autonomous_tag_p = autonomous_tag_p
@@ -211,7 +233,7 @@ class Controller:
         self._leaf: Node | None = None
         self._candidate: Candidate | None = None
         self._demo: tuple[Primitive, NavState, float] | None = None
-        self._last_translated = True
+        self._avoided: set[tuple[int, int, Heading]] = set()
         self.on_event: Callable[[str, dict[str, Any]], None] | None = None
         """Optional hook the runtime may set: called with (kind, details) on tags,
         dismissals, hand-overs and target changes (no I/O here: the hook does it)."""
@@ -297,13 +319,16 @@ class Controller:
             return None
         if self._prompt is not None or self._operator_driving or self._pending is not None:
             return None
-        situation = self._situation()
-        can_shield = self.shield
-        node = self.brain.choose(situation, shield=can_shield)
-        self._leaf = node
-        return self._enact(node, situation)
+        for _ in range(100):
+            situation = self._situation()
+            node = self.brain.choose(situation, shield=self.shield)
+            self._leaf = node
+            decision = self._enact(node, situation)
+            if decision is not None:
+                return decision
+        raise RuntimeError("the controller's brain chose 100 exits in a row that were refused")
 
-    def _enact(self, node: Node, s: Situation) -> Decision:
+    def _enact(self, node: Node, s: Situation) -> Decision | None:
         assert self.pose is not None
         if isinstance(node, Primitive):
             if node in _ACTION_OF:
@@ -321,7 +346,7 @@ class Controller:
             Task.HUMAN_EXPLORE: PromptKind.DIRECTION,
             Task.HUMAN_NAVIGATE: PromptKind.TAKEOVER,
             Task.HUMAN_ROOT: PromptKind.VICTIM if s.adjacent else PromptKind.DIRECTION,
-        }[node]  # type: ignore[index]
+        }[node]
         return self._ask(kind)
 
     def _reason(self, nav: NavState) -> str:
@@ -390,12 +415,17 @@ class Controller:
         self._emit("tag", {"cell": cell, "p": p, "by_operator": by_operator})
         return tag
 
-    def _exit(self) -> ExitScene:
-        self.done = True
+    def _exit(self) -> ExitScene | None:
         if self.judge is not None:
             explored, found = self.judge.exit_outcome(self.belief, self.tagged)
         else:
             explored, found = self._plan_explore(commit=False) is None, True
+        if not explored and self.refuse_early_exit and self._plan_explore(commit=False):
+            # Training: the trainer refuses an early exit; the robot pays and goes on.
+            self._give(self.rewards.exit_early, 1)
+            self.refused_exits += 1
+            return None
+        self.done = True
         reward = self.rewards.exit_explored if explored else self.rewards.exit_early
         if explored and found:
             reward += self.rewards.task_complete
@@ -452,10 +482,11 @@ class Controller:
                 desired=nav.desired(action),
                 ahead_blocked=int(nav.ahead) == 2,
                 entered_new=entered_new,
-                after_translation=self._last_translated,
+                novel=(before.x, before.y, before.heading) not in self._avoided,
             )
         )
-        self._last_translated = action in _MOVES and result is MoveResult.DONE
+        if action not in _MOVES and int(nav.ahead) == 2:
+            self._avoided.add((before.x, before.y, before.heading))
         return reward
 
     def learn_from_operator(self, action: Action, result: MoveResult) -> None:
@@ -562,17 +593,21 @@ class Controller:
         """The plan towards the exploration target, choosing a new target when needed."""
         assert self.pose is not None
         grid, pose = self.belief.grid, self.pose
+        plan: Plan | None = None
         if self.explorer == "frontier":
             plan = nearest_frontier_plan(grid, pose, exclude=self._excluded)
             if commit:
                 self._new_target = True
                 self._target = None if plan is None else plan.target.cell
             return plan
-        if self._target is not None and self._resolved(self._target):
+        if self._target is not None and (self._resolved(self._target) or not self.sticky):
             self._target = None
-        plan: Plan | None = None
         if self._target is not None:
-            kind = self._target_kind
+            # How to resolve it follows what the map now says: a faced unknown cell that
+            # turned out open is entered next.
+            tx, ty = self._target
+            kind = TargetKind.ENTER if PASSABLE[grid[ty, tx]] else TargetKind.FACE
+            self._target_kind = kind
             plan = plan_to(
                 grid,
                 pose,
@@ -602,9 +637,16 @@ class Controller:
                     pose,
                     utility,
                     direction=direction,
-                    pick=self.pick,
+                    pick="nearest" if self.pick == "nearest" else "value",
+                    fallback=self._operator_direction is not None or self.pick != "biased",
                     exclude=self._excluded,
                 )
+            if self.pick == "biased" and self._operator_direction is None:
+                # D_E breaks near-ties of travel: its region's nearest cell when that plan is
+                # at most `slack` steps longer than the nearest cell of interest anywhere.
+                nearest = nearest_frontier_plan(grid, pose, exclude=self._excluded)
+                if nearest is not None and (plan is None or plan.cost > nearest.cost + self.slack):
+                    plan = nearest
             if commit:
                 self.utility = utility
                 self._ambiguous = ambiguous

@@ -64,8 +64,9 @@ class EpisodeResult:
         return self.victims_total - self.victims_found
 
 
-def frame_of(sensors: Sensors, world: World, time: float) -> SensorFrame:
-    """The frame the simulated robot senses where it stands (no cameras)."""
+def frame_of(sensors: Sensors, world: World, time: float, *, points: bool = True) -> SensorFrame:
+    """The frame the simulated robot senses where it stands (no cameras; the depth frame's
+    3-D points only if ``points``)."""
     reading = sensors.read(world.pose)
     return SensorFrame(
         time=time,
@@ -73,7 +74,7 @@ def frame_of(sensors: Sensors, world: World, time: float) -> SensorFrame:
         depth_mm=reading.depth_mm,
         ir_mm=reading.ir_mm,
         thermal_k=reading.thermal_k,
-        points=reading.points,
+        points=reading.points if points else None,
     )
 
 
@@ -87,6 +88,7 @@ def run_episode(
     operator: SimulatedOperator | None = None,
     sensor_noise: bool = True,
     stuck_probability: float | None = None,
+    points: bool = True,
 ) -> EpisodeResult:
     """Run ``controller`` from ``scene.starts[start]`` until it exits, falls or has taken
     ``max_steps`` robot steps (its own and the operator's)."""
@@ -98,7 +100,7 @@ def run_episode(
     operator = operator or SimulatedOperator(scene)
     brain_reward = 0.0
     clock = 0.0
-    controller.observe(frame_of(sensors, world, clock))
+    controller.observe(frame_of(sensors, world, clock, points=points))
     exited = False
     idle = 0
     goal: tuple[int, int] | None = None
@@ -111,7 +113,7 @@ def run_episode(
             action = operator.drive(controller.belief, controller.pose, goal)
             result = _RESULT_OF[world.step(_MOVE_OF[action]).outcome]
             controller.learn_from_operator(action, result)
-            controller.observe(frame_of(sensors, world, clock))
+            controller.observe(frame_of(sensors, world, clock, points=points))
             continue
         goal = None
         decision = controller.decide()
@@ -124,7 +126,7 @@ def run_episode(
             outcome = world.step(_MOVE_OF[decision.action]).outcome
             controller.feedback(decision.action, _RESULT_OF[outcome])
             if outcome is not Outcome.FELL:
-                controller.observe(frame_of(sensors, world, clock))
+                controller.observe(frame_of(sensors, world, clock, points=points))
         elif isinstance(decision, Prompt):
             assert controller.pose is not None
             response = operator.answer(decision, controller.belief, controller.pose)

@@ -33,7 +33,9 @@ class SceneJudge:
 
     def exit_outcome(self, belief: BeliefMap, tagged: list[Tag]) -> tuple[bool, bool]:
         """(the scene is fully explored by SCENES.md's rule, every victim is tagged)."""
-        coverage = measure_coverage(self.scene, visited=belief.visited, classified=belief.classified)
+        coverage = measure_coverage(
+            self.scene, visited=belief.visited, classified=belief.classified
+        )
         found = {t.cell for t in tagged}
         return coverage.fully_explored, set(self.scene.victims) <= found
 

@@ -26,12 +26,10 @@ class Rewards:
     ``collision`` −20, ``move_visited`` −1 (NG: into an already visited cell).
 
     Ours:
-        progress: 5 — every completed move earns +5 when it is the planner's next step
-            towards the target and −5 when it is not (potential-based shaping on the plan's
-            length, Ng et al. 1999: along any loop back to the same place the steps away
-            outnumber or equal the steps towards, so no loop pays and the optimal policy is
-            unchanged). Added to the paper's events: into a new cell the desired way
-            15 + 5 = 20, a revisit the desired way −1 + 5 = 4, a revisit another way −6.
+        progress: 5 — a move into a new cell the desired way earns 15 + 5 = 20; a move
+            the plan did not ask for costs 5 more than it would otherwise (a revisit −6, a
+            turn away −5). Only finite things earn: new cells, first avoidances, right tags —
+            so no loop of moves can pay, whatever targets the planner switches between.
         stuck: −2 — the wheels slipped on climbable rubble: a step lost, not the robot's
             fault, so milder than a collision; repeated slips hand over to the operator.
         fell: −100 — over a drop: the robot is lost, as bad as the whole task is good.
@@ -44,8 +42,8 @@ class Rewards:
             moves fail.
 
     "Avoid an obstacle" (+10) is earned by the turn towards the plan's next cell that the
-    robot makes when it has just arrived in a cell and faces something it may not enter;
-    only then, so that turning to an obstacle and away again does not pay.
+    robot makes when it faces something it may not enter — once per cell and heading, so
+    that turning to an obstacle and away again does not pay.
     """
 
     task_complete: float = 100.0
@@ -82,13 +80,13 @@ class Rewards:
             return self.stuck
         if result is not MoveResult.DONE:
             return 0.0  # stopped by the operator or an e-stop: nobody's move
-        shaping = self.progress if outcome.desired else -self.progress
         if action in (Action.ROTATE_LEFT, Action.ROTATE_RIGHT):
-            avoid = outcome.desired and outcome.ahead_blocked and outcome.after_translation
-            return shaping + (self.avoid_obstacle if avoid else 0.0)
+            if not outcome.desired:
+                return -self.progress
+            return self.avoid_obstacle if (outcome.ahead_blocked and outcome.novel) else 0.0
         if outcome.entered_new:
-            return shaping + (self.move_new_desired if outcome.desired else 0.0)
-        return shaping + self.move_visited
+            return self.move_new_desired + self.progress if outcome.desired else 0.0
+        return self.move_visited if outcome.desired else self.move_visited - self.progress
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,7 +97,8 @@ class NavigateOutcome:
     next cell is ahead, a turn towards it, backward when it is behind);
     ``ahead_blocked``: the cell ahead was not passable when the move was chosen;
     ``entered_new``: the move took the robot into a cell it had never stood in;
-    ``after_translation``: the move before this one took the robot into its cell.
+    ``novel``: the robot has not turned away from an obstacle in this cell and heading
+    before.
     """
 
     action: Action
@@ -107,4 +106,4 @@ class NavigateOutcome:
     desired: bool
     ahead_blocked: bool
     entered_new: bool
-    after_translation: bool = False
+    novel: bool = True

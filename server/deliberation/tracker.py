@@ -95,7 +95,7 @@ class VictimTracker:
         low, high = self.params.human_low_k, self.params.human_high_k
         mask = (thermal_k >= low) & (thermal_k <= high)
         assert heat.column is not None
-        c = int(round(heat.column))
+        c = round(heat.column)
         band = mask[:, max(0, c - 3) : c + 4]
         hit_rows = np.nonzero(band.any(axis=1))[0]
         if hit_rows.size == 0:
@@ -162,8 +162,8 @@ class VictimTracker:
         self.last = heat
         ahead = pose.ahead()
         # Candidates the map now knows to be passable were a misplaced guess: drop them.
-        for cell in [c for c in self.candidates if PASSABLE[belief.grid[c[1], c[0]]]]:
-            del self.candidates[cell]
+        for gone in [c for c in self.candidates if PASSABLE[belief.grid[c[1], c[0]]]]:
+            del self.candidates[gone]
         facing = self.candidates.get(ahead)
         cell = self.locate(belief, pose, heat)
         if facing is not None and cell != ahead:

@@ -32,14 +32,14 @@ Learner = Literal["maxq", "flat"]
 
 @dataclass(frozen=True, slots=True)
 class TrainingConfig:
-    """How to train. ``max_steps`` caps a trial (the early, random ones wander): 3000 robot
-    steps, about four times what a good policy needs on 20 × 20."""
+    """How to train. ``max_steps`` caps a trial (the early, random ones wander): 1500 robot
+    steps, about twice what a good policy needs on 20 × 20."""
 
     trials: int = 1800
     seed: int = 0
     width: int = 20
     height: int = 20
-    max_steps: int = 3000
+    max_steps: int = 1500
     gamma: float = 0.95
     schedule: DecaySchedule = field(default_factory=DecaySchedule)
 
@@ -94,7 +94,7 @@ def trial_scene_seed(seed: int, trial: int) -> int:
 
 def train(
     learner: Learner,
-    config: TrainingConfig = TrainingConfig(),  # noqa: B008 - frozen
+    config: TrainingConfig = TrainingConfig(),
     *,
     progress: Callable[[TrialRecord], None] | None = None,
 ) -> TrainingRun:
@@ -149,9 +149,12 @@ def run_trial(
         mode=Mode.SEMI_AUTO,
         judge=SceneJudge(scene),
         shield=False,
+        refuse_early_exit=True,
         seed=seed,
     )
-    return run_episode(scene, start, controller, seed=seed, max_steps=config.max_steps)
+    return run_episode(
+        scene, start, controller, seed=seed, max_steps=config.max_steps, points=False
+    )
 
 
 def moving_average(values: list[float], window: int) -> list[float]:

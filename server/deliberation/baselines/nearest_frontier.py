@@ -44,7 +44,9 @@ class FrontierBrain:
     def reward(self, value: float, steps: int = 1) -> None:
         """Nothing to learn."""
 
-    def demonstrate(self, primitive: Primitive, before: NavState, reward: float, after: NavState) -> None:
+    def demonstrate(
+        self, primitive: Primitive, before: NavState, reward: float, after: NavState
+    ) -> None:
         """Nothing to learn."""
 
     def end_episode(self) -> None:

@@ -198,7 +198,7 @@ class MaxQAgent:
             self._leaf_state = states[child] if isinstance(child, Task) else states[top.task]
             self._leaf_reward = 0.0
             self._leaf_steps = 0
-            self.last_path = tuple(f.task for f in self.stack) + (child,)
+            self.last_path = (*tuple(f.task for f in self.stack), child)
             return child
 
     @property
@@ -237,9 +237,7 @@ class MaxQAgent:
         identifying = self.identifying
 
         def allowed(task: Task) -> tuple[Node, ...]:
-            return allowed_children(
-                task, s, identifying or task is Task.IDENTIFY, shield=shield
-            )
+            return allowed_children(task, s, identifying or task is Task.IDENTIFY, shield=shield)
 
         return allowed
 
@@ -263,7 +261,13 @@ class MaxQAgent:
             return
         if self.learning:
             self._learn_leaf()
-        self._leaf = None
+        leaf, self._leaf = self._leaf, None
+        if leaf is Primitive.EXIT:
+            # Exit ends Explore (its completion is 0); when a trainer refused the exit the
+            # run goes on from Root.
+            depth = next(i for i, f in enumerate(self.stack) if f.task is Task.EXPLORE)
+            self._end_frames(depth, s)
+            return
         # The first (outermost) task whose termination holds ends, with all below it.
         for depth, frame in enumerate(self.stack):
             if terminated(frame.task, s, frame.identifying):

@@ -1,0 +1,306 @@
+"""How the controllers explore the benchmark scenes A, B, C: the paper's evaluation protocol.
+
+Every scene × start × weighting case × repeat is one semi-autonomous run with the simulated
+operator answering the prompts (``server.deliberation.evaluation``); every controller meets
+the same seeds, so the same wheel slips. Figures per controller × scene: mean steps (σ), the
+share of runs fully explored, coverage, collisions, victims found / total, false tags and HC
+requests. Targets (issue 3), checked on the subject controller (MAXQ unless ``--subject``
+says otherwise): every run fully explored, no collision, every victim found, no false tag,
+mean steps ≤ 900 on each scene, and the subject's mean steps over all runs no more than
+nearest-frontier's over the same runs. Baselines measured in the same run: nearest frontier,
+and flat Q when the policy holds it. Scenes from ``../shared/scenes`` beside the repository,
+else the package's copies; the policy from ``--policy``, else the shipped one.
+
+The paper's protocol has 6 repeats; 1 by default here keeps the run to a few minutes.
+
+    python benchmarks/exploration.py [--repeats 1] [--cases all] [--controllers auto]
+        [--subject maxq] [--policy FILE] [--max-steps 3000] [--jobs 1] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import os
+
+# One core per process: keep numpy's thread pools from competing with the runs.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+from rich.console import Console  # noqa: E402
+from rich.progress import Progress  # noqa: E402
+from rich.table import Table  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import report  # noqa: E402
+
+import sim  # noqa: E402
+from server.deliberation.evaluation import (  # noqa: E402
+    CONTROLLERS,
+    EvaluationConfig,
+    RunRecord,
+    evaluate,
+    select_cases,
+)
+from server.deliberation.evaluation_stats import Summary, summarize  # noqa: E402
+from server.deliberation.policy import Policy, PolicyError  # noqa: E402
+from server.policy_files import read_policy, shipped_policy  # noqa: E402
+
+SHARED_SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
+SCENES = ("A", "B", "C")
+STEPS_TARGET = 900.0
+
+
+def load_benchmark_scenes() -> tuple[list[sim.Scene], str]:
+    """Scenes A, B, C: the team's shared copies if present, else the package's."""
+    if all((SHARED_SCENES / f"{name}.txt").is_file() for name in SCENES):
+        return [sim.load_scene(SHARED_SCENES / f"{n}.txt") for n in SCENES], str(SHARED_SCENES)
+    return [sim.resolve_scene(n) for n in SCENES], "the package's scenes"
+
+
+def controllers_to_run(spec: str, policy: Policy | None) -> list[str]:
+    """``auto``: frontier, maxq, and flat when the policy holds flat Q; else the names."""
+    if spec == "auto":
+        names = ["frontier", "maxq"]
+        if policy is not None and "flat" in policy.tables:
+            names.append("flat")
+        return names
+    names = [n.strip() for n in spec.split(",")]
+    for name in names:
+        if name not in CONTROLLERS:
+            raise SystemExit(f"--controllers {spec!r}: {name!r} is not one of {CONTROLLERS}")
+    return list(dict.fromkeys(names))
+
+
+def fmt(value: float, spec: str = ".1f") -> str:
+    return "n/a" if math.isnan(value) else format(value, spec)
+
+
+def print_table(summaries: dict[str, Summary], problems: dict[str, str]) -> None:
+    """The table of controllers × scenes."""
+    table = Table(title="exploration: controllers × scenes (all starts and cases)")
+    for column in (
+        "controller",
+        "scene",
+        "runs",
+        "steps ± σ",
+        "fully explored",
+        "coverage",
+        "collisions",
+        "victims found",
+        "false tags",
+        "HC requests",
+    ):
+        table.add_column(column, justify="left" if column in ("controller", "scene") else "right")
+    for name, summary in summaries.items():
+        for scene in summary.scenes:
+            s = scene.overall
+            steps = fmt(s.steps.mean, ".0f")
+            if not math.isnan(s.steps.sd):
+                steps += f" ± {s.steps.sd:.0f}"
+            table.add_row(
+                name,
+                scene.scene,
+                str(s.runs),
+                steps,
+                f"{s.fully_explored}/{s.runs}",
+                f"{fmt(100 * s.coverage.mean)} %",
+                str(round(s.collisions.mean * s.runs)),
+                f"{round(s.victims_found.mean * s.runs)}/{s.victims_total * s.runs}",
+                str(round(s.false_tags.mean * s.runs)),
+                fmt(s.hc_requests.mean),
+                end_section=scene is summary.scenes[-1],
+            )
+    console = Console(width=max(Console().width, 130), soft_wrap=True)
+    console.print(table)
+    for name, problem in problems.items():
+        console.print(f"[bold]{name}[/]: not run: {problem}", highlight=False)
+
+
+def mean_steps(runs: list[RunRecord]) -> float:
+    """The mean steps of ``runs``."""
+    return sum(r.steps for r in runs) / len(runs)
+
+
+def check_rows(
+    subject: str,
+    summaries: dict[str, Summary],
+    records: dict[str, list[RunRecord]],
+    problems: dict[str, str],
+) -> tuple[list[tuple[str, float, str, str]], list[dict[str, Any]]]:
+    """The report's rows and the checks (name, value, target, passed)."""
+    rows: list[tuple[str, float, str, str]] = []
+    checks: list[dict[str, Any]] = []
+
+    def add(
+        measure: str, value: float, unit: str, target: str, passed: bool, checked: bool
+    ) -> None:
+        if not checked:  # a baseline's figure: shown against the target, not checked
+            rows.append(
+                (measure, value, unit, f"baseline: {'meets' if passed else 'misses'} {target}")
+            )
+            return
+        rows.append((measure, value, unit, f"target {target}: {'pass' if passed else 'MISS'}"))
+        checks.append({"measure": measure, "value": value, "target": target, "passed": passed})
+
+    if subject in problems or subject not in summaries:
+        why = problems.get(subject, "not among --controllers")
+        rows.append((f"{subject}: not run (see above)", math.nan, "", "target: runs: MISS"))
+        checks.append(
+            {"measure": f"{subject} runs", "value": why, "target": "run", "passed": False}
+        )
+    for name, summary in summaries.items():
+        runs = records[name]
+        is_subject = name == subject
+        explored = 100 * sum(r.fully_explored for r in runs) / len(runs)
+        found = 100 * sum(r.victims_found for r in runs) / sum(r.victims_total for r in runs)
+        collisions = sum(r.collision_total for r in runs)
+        false_tags = sum(r.false_tags for r in runs)
+        add(
+            f"{name}: runs fully explored",
+            explored,
+            "%",
+            "= 100",
+            explored == 100,
+            is_subject,
+        )
+        add(f"{name}: collisions", collisions, "", "= 0", collisions == 0, is_subject)
+        add(f"{name}: victims found", found, "%", "= 100", found == 100, is_subject)
+        add(f"{name}: false tags", false_tags, "", "= 0", false_tags == 0, is_subject)
+        for scene in summary.scenes:
+            mean = scene.overall.steps.mean
+            add(
+                f"{name}: mean steps on {scene.scene}",
+                mean,
+                "steps",
+                f"≤ {STEPS_TARGET:.0f}",
+                mean <= STEPS_TARGET,
+                is_subject,
+            )
+    if subject != "frontier" and subject in summaries and "frontier" in summaries:
+        difference = mean_steps(records[subject]) - mean_steps(records["frontier"])
+        add(
+            f"{subject} − frontier: mean steps, all runs",
+            difference,
+            "steps",
+            "≤ 0",
+            difference <= 0,
+            True,
+        )
+        for scene in summaries[subject].scenes:
+            other = summaries["frontier"].scene(scene.scene)
+            rows.append(
+                (
+                    f"{subject} − frontier: mean steps on {scene.scene}",
+                    scene.overall.steps.mean - other.overall.steps.mean,
+                    "steps",
+                    "per scene, informative",
+                )
+            )
+    return rows, checks
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=1, help="runs of each scene×start×case")
+    parser.add_argument("--cases", default="all", help="all, or e.g. equal,travel")
+    parser.add_argument(
+        "--controllers", default="auto", help="auto (frontier, maxq, flat if held) or a list"
+    )
+    parser.add_argument("--subject", default="maxq", help="the controller the targets are for")
+    parser.add_argument("--policy", metavar="FILE", help="policy file (default: shipped)")
+    parser.add_argument("--max-steps", type=int, help="step limit of a run (default: 3000)")
+    parser.add_argument("--seed", type=int, default=0, help="base seed of the runs")
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes")
+    parser.add_argument("--json", metavar="PATH", help="write the results as JSON")
+    args = parser.parse_args()
+    if args.subject not in CONTROLLERS:
+        raise SystemExit(f"--subject {args.subject!r}: not one of {CONTROLLERS}")
+    try:
+        cases = select_cases(args.cases)
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
+
+    scenes, source = load_benchmark_scenes()
+    policy: Policy | None = None
+    policy_problem = ""
+    try:
+        policy = read_policy(args.policy) if args.policy else shipped_policy()
+    except PolicyError as exc:
+        policy_problem = str(exc)
+    names = controllers_to_run(args.controllers, policy)
+
+    problems: dict[str, str] = {}
+    configs: dict[str, EvaluationConfig] = {}
+    for name in names:
+        config = EvaluationConfig(
+            controller=name,  # type: ignore[arg-type]
+            cases=cases,
+            repeats=args.repeats,
+            max_steps=args.max_steps,
+            seed=args.seed,
+        )
+        if config.needs_policy:
+            if policy is None:
+                problems[name] = policy_problem
+                continue
+            try:
+                policy.brain(name)
+            except PolicyError as exc:
+                problems[name] = str(exc)
+                continue
+        configs[name] = config
+    runs_each = sum(len(s.starts) for s in scenes) * len(cases) * args.repeats
+    records: dict[str, list[RunRecord]] = {}
+    with Progress(transient=True) as progress:
+        task = progress.add_task("runs", total=runs_each * len(configs))
+        for name, config in configs.items():
+            progress.update(task, description=name)
+            records[name] = evaluate(
+                scenes,
+                config,
+                policy=policy,
+                jobs=args.jobs,
+                progress=lambda _record: progress.advance(task),
+            )
+    summaries = {name: summarize(runs) for name, runs in records.items()}
+    Console(soft_wrap=True).print(
+        f"scenes from {source}; {len(cases)} case(s) × {args.repeats} repeat(s) × every start: "
+        f"{runs_each} runs per controller"
+    )
+    print_table(summaries, problems)
+    rows, checks = check_rows(args.subject, summaries, records, problems)
+    report(
+        "exploration",
+        rows,
+        figures={
+            "scenes": source,
+            "cases": [name for name, _ in cases],
+            "repeats": args.repeats,
+            "max_steps": args.max_steps,
+            "seed": args.seed,
+            "subject": args.subject,
+            "controllers": {n: s.as_dict()["scenes"] for n, s in summaries.items()},
+            "not_run": problems,
+            "checks": checks,
+            "targets": {
+                "fully_explored_share": 1.0,
+                "collisions": 0,
+                "victims_found_share": 1.0,
+                "false_tags": 0,
+                "mean_steps_per_scene": STEPS_TARGET,
+                "subject_minus_frontier_mean_steps": 0.0,
+            },
+        },
+        baseline={n: s.as_dict()["scenes"] for n, s in summaries.items() if n != args.subject},
+        json_path=args.json,
+    )
+    return 0 if checks and all(c["passed"] for c in checks) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

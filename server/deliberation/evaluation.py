@@ -1,0 +1,372 @@
+"""The paper's evaluation protocol (Sec. VI-B): every scene × every start × each weighting case
+× repeats, one semi-autonomous run each, with a simulated operator answering the prompts.
+
+A run is seeded from (base seed, scene name, start, case, repeat) and from nothing else, so
+every controller meets the same wheel slips and the same sensor noise in the same run: the
+controllers are compared on common random numbers. The controller is chosen by name:
+``"maxq"`` and ``"flat"`` are greedy agents over a trained ``Policy``'s tables,
+``"frontier"`` the nearest-frontier baseline (which ignores the exploration weights: it
+always heads for the nearest cell of interest, so its cases differ only in their seeds).
+
+Pure compute: scenes and policies come in as objects, records go out
+(``evaluation_stats.summarize`` turns them into the paper's figures). ``jobs > 1`` spreads
+the runs over a process pool; the records are the same as with one process.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import multiprocessing
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal, cast
+
+from server.deliberation.baselines.nearest_frontier import FrontierBrain
+from server.deliberation.controller import Brain, Controller
+from server.deliberation.decisions import Mode
+from server.deliberation.episode import run_episode
+from server.deliberation.exploration import (
+    WEIGHTING_CASES,
+    ExplorationCoefficients,
+    ExplorationWeights,
+)
+from server.deliberation.operators import SceneJudge, SimulatedOperator
+from server.deliberation.policy import Policy, PolicyError
+from sim.scene import Scene
+
+__all__ = [
+    "CONTROLLERS",
+    "CUSTOM_CASE",
+    "ControllerName",
+    "EvaluationConfig",
+    "EvaluationError",
+    "RunRecord",
+    "RunSpec",
+    "evaluate",
+    "plan_runs",
+    "run_one",
+    "run_seed",
+    "select_cases",
+]
+
+ControllerName = Literal["maxq", "flat", "frontier"]
+CONTROLLERS: tuple[ControllerName, ...] = ("maxq", "flat", "frontier")
+"""The controllers the protocol can evaluate; the first two need a policy."""
+
+CUSTOM_CASE = "custom"
+"""The name of an extra weighting case with the operator's own w_l, w_p, w_q."""
+
+DEFAULT_MAX_STEPS = 3000
+STEPS_PER_CELL = 4
+"""The default step limit: ``DEFAULT_MAX_STEPS``, or this many per cell of a larger grid."""
+
+_LEARNED = ("maxq", "flat")
+
+
+class EvaluationError(RuntimeError):
+    """A run of the protocol failed; the message names the run, to reproduce it."""
+
+
+def select_cases(
+    spec: str, *, custom: ExplorationWeights | None = None
+) -> tuple[tuple[str, ExplorationWeights], ...]:
+    """The weighting cases named by ``spec``: ``"all"`` or a comma-separated list of
+    ``WEIGHTING_CASES`` names, in the order given (repeats dropped); ``custom`` weights add
+    a case named ``"custom"``. ``ValueError`` names an unknown case."""
+    names = [part.strip() for part in spec.split(",")]
+    if spec.strip() == "all":
+        names = list(WEIGHTING_CASES)
+    chosen: dict[str, ExplorationWeights] = {}
+    for name in names:
+        if name not in WEIGHTING_CASES:
+            known = ", ".join(WEIGHTING_CASES)
+            shown = "an empty name" if not name else repr(name)
+            raise ValueError(
+                f"--cases {spec!r}: {shown} is not a weighting case; give 'all' or a "
+                f"comma-separated list of {known}"
+            )
+        chosen.setdefault(name, WEIGHTING_CASES[name])
+    if custom is not None:
+        chosen[CUSTOM_CASE] = custom
+    return tuple(chosen.items())
+
+
+@dataclass(frozen=True, slots=True)
+class EvaluationConfig:
+    """How to evaluate: the controller, the weighting cases (name, weights), the repeats of
+    every scene × start × case, the step limit of a run, the base seed and the coefficients
+    of eqs. (8)–(10). ``ValueError`` names a bad field.
+
+    ``max_steps = None`` scales the limit with the scene (``step_limit``): 3000 steps, as in
+    training (about four times what a good explorer needs on 20 × 20), or 4 per cell on a
+    larger grid (nearest frontier needs about 1.8 per cell on generated 40 × 40 and 60 × 60
+    scenes), so that a big scene is not cut short by a limit meant for a small one."""
+
+    controller: ControllerName
+    cases: tuple[tuple[str, ExplorationWeights], ...] = tuple(WEIGHTING_CASES.items())
+    repeats: int = 6
+    max_steps: int | None = None
+    seed: int = 0
+    coefficients: ExplorationCoefficients = field(default_factory=ExplorationCoefficients)
+
+    def __post_init__(self) -> None:
+        if self.controller not in CONTROLLERS:
+            raise ValueError(
+                f"controller = {self.controller!r}: expected one of {', '.join(CONTROLLERS)}"
+            )
+        if not self.cases:
+            raise ValueError("cases: give at least one weighting case")
+        names = [name for name, _ in self.cases]
+        if len(set(names)) != len(names):
+            raise ValueError(f"cases {names}: every case name must be different")
+        for name, weights in self.cases:
+            if not isinstance(weights, ExplorationWeights):
+                raise ValueError(f"case {name!r}: weights must be ExplorationWeights")
+        if isinstance(self.repeats, bool) or not isinstance(self.repeats, int):
+            raise ValueError(f"repeats = {self.repeats!r}: must be a whole number")
+        if self.repeats < 1:
+            raise ValueError(f"repeats = {self.repeats!r}: must be at least 1")
+        if self.max_steps is not None and self.max_steps < 1:
+            raise ValueError(f"max_steps = {self.max_steps!r}: must be at least 1")
+        if not isinstance(self.coefficients, ExplorationCoefficients):
+            raise ValueError("coefficients must be ExplorationCoefficients")
+
+    @property
+    def needs_policy(self) -> bool:
+        """Whether the controller is a learned one (``maxq``, ``flat``)."""
+        return self.controller in _LEARNED
+
+    def step_limit(self, scene: Scene) -> int:
+        """The step limit of a run on ``scene``."""
+        if self.max_steps is not None:
+            return self.max_steps
+        return max(DEFAULT_MAX_STEPS, STEPS_PER_CELL * scene.width * scene.height)
+
+    def weights_of(self, case: str) -> ExplorationWeights:
+        """The weights of the case called ``case``."""
+        for name, weights in self.cases:
+            if name == case:
+                return weights
+        raise KeyError(case)
+
+
+@dataclass(frozen=True, slots=True)
+class RunSpec:
+    """One run of the protocol: which scene, start, case and repeat, and its seed."""
+
+    scene: str
+    start: int
+    case: str
+    repeat: int
+    seed: int
+
+
+@dataclass(frozen=True, slots=True)
+class RunRecord:
+    """What one run did, in ``steps`` of at most ``max_steps``. ``coverage`` is the share
+    (0–1) of SCENES.md's cells to explore; ``collisions`` counts by kind of cell hit,
+    ``collision_total`` all of them; ``hc_requests`` the prompts the simulated operator
+    answered; ``operator_moves`` the moves it drove after a take-over."""
+
+    scene: str
+    start: int
+    case: str
+    repeat: int
+    controller: str
+    seed: int
+    max_steps: int
+    steps: int
+    fully_explored: bool
+    coverage: float
+    collisions: dict[str, int]
+    collision_total: int
+    victims_found: int
+    victims_total: int
+    missed_victims: int
+    false_tags: int
+    hc_requests: int
+    operator_moves: int
+    exited: bool
+    fell: bool
+    reward: float
+
+    def as_dict(self) -> dict[str, Any]:
+        """The record as plain JSON-able values."""
+        return asdict(self)
+
+
+def run_seed(base: int, scene: str, start: int, case: str, repeat: int) -> int:
+    """The seed of one run, from (base seed, scene name, start, case, repeat) only: stable
+    across processes and Python versions (BLAKE2b, not ``hash``), below 2**48 so that any
+    JSON reader holds it exactly."""
+    key = f"{base}\x1f{scene}\x1f{start}\x1f{case}\x1f{repeat}".encode()
+    return int.from_bytes(hashlib.blake2b(key, digest_size=6).digest(), "big")
+
+
+def plan_runs(scenes: Sequence[Scene], config: EvaluationConfig) -> list[RunSpec]:
+    """Every run of the protocol, scene by scene, start by start, case by case."""
+    _check_names(scenes)
+    return [
+        RunSpec(
+            scene.name, start, case, repeat, run_seed(config.seed, scene.name, start, case, repeat)
+        )
+        for scene in scenes
+        for start in range(len(scene.starts))
+        for case, _ in config.cases
+        for repeat in range(config.repeats)
+    ]
+
+
+def _check_names(scenes: Sequence[Scene]) -> None:
+    if not scenes:
+        raise ValueError("no scenes to evaluate on")
+    seen: set[str] = set()
+    for scene in scenes:
+        if scene.name in seen:
+            raise ValueError(
+                f"two scenes are both named {scene.name!r}: records are keyed by the scene's "
+                "name, so give every scene its own '# scene:' name"
+            )
+        seen.add(scene.name)
+
+
+def _brain(config: EvaluationConfig, policy: Policy | None, seed: int) -> Brain:
+    if config.controller == "frontier":
+        return FrontierBrain()
+    if policy is None:
+        raise PolicyError(
+            f"the {config.controller} controller needs a policy; pass one "
+            "(`hri-console train --out FILE`, then --policy FILE)"
+        )
+    agent = policy.brain(config.controller, learning=False, seed=seed)
+    # The agents expose ``identifying`` as a read-only property where ``Brain`` declares a
+    # plain attribute; the controller only reads it.
+    return cast(Brain, agent)
+
+
+def run_one(
+    scene: Scene, spec: RunSpec, config: EvaluationConfig, policy: Policy | None = None
+) -> RunRecord:
+    """One run: a semi-autonomous controller with ``spec.case``'s weights, its prompts
+    answered by a ``SimulatedOperator``; the ``SceneJudge`` only scores the reward (a greedy
+    agent does not learn from it)."""
+    controller = Controller(
+        scene.width,
+        scene.height,
+        cell_m=scene.cell_m,
+        brain=_brain(config, policy, spec.seed),
+        mode=Mode.SEMI_AUTO,
+        weights=config.weights_of(spec.case),
+        coefficients=config.coefficients,
+        judge=SceneJudge(scene),
+        shield=True,
+        seed=spec.seed,
+    )
+    try:
+        result = run_episode(
+            scene,
+            spec.start,
+            controller,
+            seed=spec.seed,
+            max_steps=config.step_limit(scene),
+            operator=SimulatedOperator(scene),
+        )
+    except Exception as exc:
+        raise EvaluationError(
+            f"run scene {spec.scene!r} start {spec.start} case {spec.case!r} repeat "
+            f"{spec.repeat} (seed {spec.seed}) of the {config.controller} controller failed: "
+            f"{type(exc).__name__}: {exc}"
+        ) from exc
+    return RunRecord(
+        scene=spec.scene,
+        start=spec.start,
+        case=spec.case,
+        repeat=spec.repeat,
+        controller=config.controller,
+        seed=spec.seed,
+        max_steps=config.step_limit(scene),
+        steps=result.steps,
+        fully_explored=result.fully_explored,
+        coverage=float(result.coverage),
+        collisions=dict(sorted(result.collisions.items())),
+        collision_total=result.collision_count,
+        victims_found=result.victims_found,
+        victims_total=result.victims_total,
+        missed_victims=result.missed_victims,
+        false_tags=result.false_tags,
+        hc_requests=result.hc_requests,
+        operator_moves=result.operator_moves,
+        exited=result.exited,
+        fell=result.fell,
+        reward=float(result.reward),
+    )
+
+
+# -- the process pool: each worker gets the scenes and the policy once --------------------------
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(
+    scenes: Mapping[str, Scene], config: EvaluationConfig, policy_bytes: bytes | None
+) -> None:
+    _WORKER["scenes"] = scenes
+    _WORKER["config"] = config
+    _WORKER["policy"] = (
+        None if policy_bytes is None else Policy.from_bytes(policy_bytes, source="the policy")
+    )
+
+
+def _work(spec: RunSpec) -> RunRecord:
+    return run_one(_WORKER["scenes"][spec.scene], spec, _WORKER["config"], _WORKER["policy"])
+
+
+def evaluate(
+    scenes: Iterable[Scene],
+    config: EvaluationConfig,
+    *,
+    policy: Policy | None = None,
+    jobs: int = 1,
+    progress: Callable[[RunRecord], None] | None = None,
+) -> list[RunRecord]:
+    """Run the protocol; the records in ``plan_runs`` order. ``progress`` is called once per
+    finished run (in finishing order when ``jobs > 1``). Refuses, before any run, scenes
+    with the same name, a learned controller without a policy or a policy without its
+    tables (``PolicyError``), and ``jobs < 1``."""
+    scene_list = list(scenes)
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs = {jobs!r}: must be a whole number, at least 1")
+    specs = plan_runs(scene_list, config)
+    if config.needs_policy:
+        _brain(config, policy, 0)  # PolicyError now, not in the first run
+    by_name = {scene.name: scene for scene in scene_list}
+    if jobs == 1 or len(specs) == 1:
+        records = []
+        for spec in specs:
+            record = run_one(by_name[spec.scene], spec, config, policy)
+            records.append(record)
+            if progress is not None:
+                progress(record)
+        return records
+    # Spawn, not fork: the caller may hold threads (rich's progress refresher).
+    context = multiprocessing.get_context("spawn")
+    policy_bytes = None if policy is None else policy.to_bytes()
+    done: dict[int, RunRecord] = {}
+    with ProcessPoolExecutor(
+        max_workers=min(jobs, len(specs)),
+        mp_context=context,
+        initializer=_init_worker,
+        initargs=(by_name, config, policy_bytes),
+    ) as pool:
+        futures = {pool.submit(_work, spec): index for index, spec in enumerate(specs)}
+        try:
+            for future in as_completed(futures):
+                record = future.result()
+                done[futures[future]] = record
+                if progress is not None:
+                    progress(record)
+        except BaseException:
+            # A failed run (or Ctrl-C) ends the evaluation: do not wait for the queued runs.
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+    return [done[index] for index in range(len(specs))]

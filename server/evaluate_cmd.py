@@ -1,0 +1,405 @@
+"""``hri-console evaluate``: the paper's evaluation protocol on scene files, with a progress
+bar, a table per scene and case, the paper's statistics and, with ``--json``, every run.
+
+    hri-console evaluate --scenes DIR_OR_FILES... --controller maxq|flat|frontier
+        [--policy FILE] [--cases all|equal,travel,...] [--repeats 6] [--json out.json]
+        [--max-steps 3000] [--seed 0] [--jobs 1] [--weights W_L,W_P,W_Q]
+        [--coefficients "l=4,3,2 p=5,4,3,2 q=5,4,3,2 d=3,6,12,24"]
+
+Every input is checked before the first run; a bad one is refused with a message that says
+what and where, and exit code 2. ``server/cli.py`` registers the command.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+if TYPE_CHECKING:
+    from server.deliberation.evaluation import EvaluationConfig, RunRecord
+    from server.deliberation.evaluation_stats import SceneSummary, Spread, Summary
+    from server.deliberation.exploration import ExplorationCoefficients, ExplorationWeights
+    from server.deliberation.policy import Policy
+    from sim.scene import Scene
+
+__all__ = ["evaluate", "load_scenes", "parse_coefficients", "parse_weights"]
+
+_COEFFICIENT_COUNTS = {"l": 3, "p": 4, "q": 4, "d": 4}
+
+
+class InputError(ValueError):
+    """A command-line input refused before anything runs."""
+
+
+def _fail(message: object) -> typer.Exit:
+    Console(stderr=True, soft_wrap=True).print(
+        f"[bold red]error:[/] {message}", highlight=False, markup=True
+    )
+    return typer.Exit(2)
+
+
+def load_scenes(specs: list[str]) -> list[tuple[Scene, str]]:
+    """The scenes named by ``specs`` (files, directories of ``*.txt`` files, or the shipped
+    A, B, C), each with where it came from. ``InputError`` or ``SceneFormatError`` name the
+    path at fault."""
+    from sim import SHIPPED_SCENES, load_scene, shipped_scene_path
+
+    files: list[tuple[Path, str]] = []
+    for spec in specs:
+        path = Path(spec)
+        if spec in SHIPPED_SCENES and not path.exists():
+            files.append((shipped_scene_path(spec), f"shipped scene {spec}"))
+        elif path.is_dir():
+            found = sorted(path.glob("*.txt"))
+            if not found:
+                raise InputError(f"{path}: no *.txt scene files in this directory")
+            files += [(f, str(f)) for f in found]
+        elif path.exists():
+            files.append((path, str(path)))
+        else:
+            raise InputError(
+                f"{path}: no such scene file or directory; give scene files (.txt), "
+                f"directories of them, or one of {', '.join(SHIPPED_SCENES)}"
+            )
+    scenes: list[tuple[Scene, str]] = []
+    seen_files: set[Path] = set()
+    source_of: dict[str, str] = {}
+    for path, source in files:
+        if path.resolve() in seen_files:
+            continue  # the same file through a directory and by name
+        seen_files.add(path.resolve())
+        scene = load_scene(path)
+        if scene.name in source_of:
+            raise InputError(
+                f"{source} and {source_of[scene.name]} both hold scene {scene.name!r}; "
+                "give every scene its own '# scene:' name"
+            )
+        source_of[scene.name] = source
+        scenes.append((scene, source))
+    return scenes
+
+
+def _numbers(text: str, what: str, example: str) -> tuple[float, ...]:
+    values: list[float] = []
+    for part in text.split(","):
+        try:
+            values.append(float(part))
+        except ValueError:
+            raise InputError(
+                f"{what} {text!r}: {part.strip()!r} is not a number; write e.g. {example}"
+            ) from None
+    return tuple(values)
+
+
+def parse_weights(text: str) -> ExplorationWeights:
+    """``W_L,W_P,W_Q`` as ``ExplorationWeights`` (each a positive number)."""
+    from server.deliberation.exploration import ExplorationWeights
+
+    values = _numbers(text, "--weights", "1,1,20")
+    if len(values) != 3:
+        raise InputError(f"--weights {text!r}: give three numbers w_l,w_p,w_q, e.g. 1,1,20")
+    try:
+        return ExplorationWeights(*values)
+    except ValueError as exc:
+        raise InputError(f"--weights {text!r}: {exc}") from None
+
+
+def parse_coefficients(text: str) -> ExplorationCoefficients:
+    """``"l=4,3,2 p=5,4,3,2 q=5,4,3,2 d=3,6,12,24"`` (any of the four, separated by spaces
+    or ``;``) as ``ExplorationCoefficients``; the others keep PAPER.md's values."""
+    from server.deliberation.exploration import ExplorationCoefficients
+
+    given: dict[str, tuple[float, ...]] = {}
+    for item in re.split(r"[;\s]+", text.strip()):
+        if not item:
+            continue
+        key, sep, values = item.partition("=")
+        if not sep or key not in _COEFFICIENT_COUNTS:
+            raise InputError(
+                f"--coefficients {text!r}: {item!r} is not NAME=V1,V2,…; the names are "
+                "l (3 values), p, q and d (4 values each), e.g. l=4,3,2"
+            )
+        if key in given:
+            raise InputError(f"--coefficients {text!r}: {key} is given twice")
+        given[key] = _numbers(values, f"--coefficients {key}=", "l=4,3,2")
+    if not given:
+        raise InputError("--coefficients '': give at least one of l=…, p=…, q=…, d=…")
+    try:
+        return ExplorationCoefficients(**given)  # type: ignore[arg-type]
+    except ValueError as exc:
+        raise InputError(f"--coefficients {text!r}: {exc}") from None
+
+
+def _load_policy(path: Path | None) -> tuple[Policy, str]:
+    from server.policy_files import SHIPPED_POLICY, read_policy, shipped_policy
+
+    if path is None:
+        return shipped_policy(), f"shipped {SHIPPED_POLICY}"
+    return read_policy(path), str(path)
+
+
+def _config_dict(
+    config: EvaluationConfig, scenes: list[tuple[Scene, str]], policy: str | None
+) -> dict[str, Any]:
+    coefficients = config.coefficients
+    return {
+        "controller": config.controller,
+        "policy": policy,
+        "cases": {name: {"w_l": w.w_l, "w_p": w.w_p, "w_q": w.w_q} for name, w in config.cases},
+        "repeats": config.repeats,
+        "max_steps": {scene.name: config.step_limit(scene) for scene, _ in scenes},
+        "seed": config.seed,
+        "mode": "semi_auto",
+        "operator": "simulated",
+        "coefficients": {
+            "l": list(coefficients.l),
+            "p": list(coefficients.p),
+            "q": list(coefficients.q),
+            "d": list(coefficients.d),
+        },
+        "scenes": [
+            {
+                "name": scene.name,
+                "source": source,
+                "width": scene.width,
+                "height": scene.height,
+                "cell_m": scene.cell_m,
+                "starts": [str(s) for s in scene.starts],
+                "victims": len(scene.victims),
+            }
+            for scene, source in scenes
+        ],
+    }
+
+
+def _num(value: float, spec: str = ".1f") -> str:
+    return "n/a" if math.isnan(value) else format(value, spec)
+
+
+def _pm(s: Spread, spec: str = ".0f") -> str:
+    if math.isnan(s.sd):
+        return _num(s.mean, spec)
+    return f"{_num(s.mean, spec)} ± {_num(s.sd, spec)}"
+
+
+def _p(value: float) -> str:
+    return "n/a" if math.isnan(value) else f"{value:.3g}"
+
+
+def print_scene(out: Console, scene: SceneSummary) -> None:
+    """The table of one scene's cases and its statistics."""
+    table = Table(title=f"scene {scene.scene}")
+    for column in (
+        "case",
+        "runs",
+        "steps ± σ",
+        "fully explored",
+        "coverage",
+        "collisions",
+        "victims",
+        "false tags",
+        "HC requests",
+    ):
+        table.add_column(column, justify="left" if column == "case" else "right")
+    for case in (*scene.cases, scene.overall):
+        table.add_row(
+            case.case,
+            str(case.runs),
+            _pm(case.steps),
+            f"{case.fully_explored}/{case.runs}",
+            f"{_num(100 * case.coverage.mean)} %",
+            _num(case.collisions.mean, ".2f"),
+            f"{_num(case.victims_found.mean)}/{case.victims_total}",
+            _num(case.false_tags.mean, ".2f"),
+            _num(case.hc_requests.mean),
+            end_section=case is scene.cases[-1],
+        )
+    out.print(table)
+    anova = scene.anova
+    line = (
+        f"  ANOVA of steps across {len(anova.cases)} cases: F({anova.df_between}, "
+        f"{anova.df_within}) = {_num(anova.f, '.3f')}, p = {_p(anova.p)}"
+    )
+    out.print(line + (f"  ({anova.note})" if anova.note else ""), highlight=False)
+    for test in scene.tests:
+        line = (
+            f"  paired t-test, {test.case} < {test.other} (n = {test.n_pairs}): mean "
+            f"difference {_num(test.mean_difference)} steps, t({test.df}) = "
+            f"{_num(test.t, '.3f')}, one-tailed p = {_p(test.p)}"
+        )
+        out.print(line + (f"  ({test.note})" if test.note else ""), highlight=False)
+    for note in scene.notes:
+        out.print(f"  {note}", highlight=False)
+
+
+def print_summary(out: Console, summary: Summary, records: list[RunRecord]) -> None:
+    """Every scene's table, then the outcome over all runs."""
+    for scene in summary.scenes:
+        print_scene(out, scene)
+    explored = sum(r.fully_explored for r in records)
+    found = sum(r.victims_found for r in records)
+    total = sum(r.victims_total for r in records)
+    out.print(
+        f"{summary.controller}: {len(records)} runs, {explored} fully explored, "
+        f"{sum(r.collision_total for r in records)} collisions, {found}/{total} victims "
+        f"found, {sum(r.false_tags for r in records)} false tags, "
+        f"{sum(r.hc_requests for r in records)} HC requests",
+        highlight=False,
+    )
+
+
+def evaluate(
+    scenes: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--scenes",
+            help="Scene files (.txt), directories of them, or A, B, C (default: A, B, C). "
+            "Repeat the option, or list more scenes after it.",
+            show_default=False,
+        ),
+    ] = None,
+    more_scenes: Annotated[
+        list[str] | None,
+        typer.Argument(
+            metavar="SCENES",
+            help="More scenes (what a shell glob after --scenes expands to).",
+            show_default=False,
+        ),
+    ] = None,
+    controller: Annotated[str, typer.Option(help="maxq, flat or frontier.")] = "maxq",
+    policy: Annotated[
+        Path | None,
+        typer.Option(help="Policy file for maxq and flat (default: the shipped one)."),
+    ] = None,
+    cases: Annotated[
+        str,
+        typer.Option(help="all, or a comma-separated list of equal, terrain, neighbours, travel."),
+    ] = "all",
+    repeats: Annotated[int, typer.Option(help="Runs of every scene × start × case.")] = 6,
+    json_path: Annotated[
+        Path | None, typer.Option("--json", help="Write {runs, summary} here as JSON.")
+    ] = None,
+    max_steps: Annotated[
+        int | None,
+        typer.Option(help="Step limit of a run (default: 3000, or 4 per cell above 750 cells)."),
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Base seed; each run's seed derives from it.")] = 0,
+    jobs: Annotated[int, typer.Option(help="Worker processes.")] = 1,
+    weights: Annotated[
+        str | None,
+        typer.Option(help="Add a case 'custom' with these weights: W_L,W_P,W_Q, e.g. 1,1,20."),
+    ] = None,
+    coefficients: Annotated[
+        str | None,
+        typer.Option(help="Exploration coefficients, e.g. 'l=4,3,2 q=6,4,3,2' (eqs. 8–10)."),
+    ] = None,
+) -> None:
+    """Run the paper's evaluation: every scene × start × weighting case × repeats."""
+    from server.deliberation.evaluation import (
+        CONTROLLERS,
+        EvaluationConfig,
+        plan_runs,
+        select_cases,
+    )
+    from server.deliberation.evaluation import evaluate as run_protocol
+    from server.deliberation.evaluation_stats import summarize
+    from server.deliberation.exploration import ExplorationCoefficients
+    from server.deliberation.policy import PolicyError
+    from sim import SceneFormatError
+
+    out = Console(soft_wrap=True)
+    if not out.is_terminal:
+        # A file or a pipe has no width: give the tables room instead of rich's 80 columns.
+        out = Console(soft_wrap=True, width=120)
+    err = Console(stderr=True, soft_wrap=True)
+    try:
+        if controller not in CONTROLLERS:
+            raise InputError(
+                f"--controller {controller!r}: unknown controller; give one of "
+                + ", ".join(CONTROLLERS)
+            )
+        if repeats < 1:
+            raise InputError(f"--repeats {repeats}: must be at least 1")
+        if max_steps is not None and max_steps < 1:
+            raise InputError(f"--max-steps {max_steps}: must be at least 1")
+        if jobs < 1:
+            raise InputError(f"--jobs {jobs}: must be at least 1")
+        custom = None if weights is None else parse_weights(weights)
+        try:
+            chosen = select_cases(cases, custom=custom)
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        coefs = (
+            ExplorationCoefficients() if coefficients is None else parse_coefficients(coefficients)
+        )
+        if json_path is not None and not json_path.parent.is_dir():
+            raise InputError(f"--json {json_path}: the directory {json_path.parent} does not exist")
+        if json_path is not None and json_path.is_dir():
+            raise InputError(f"--json {json_path}: is a directory; give a file name")
+        loaded = load_scenes([*(scenes or []), *(more_scenes or [])] or ["A", "B", "C"])
+        config = EvaluationConfig(
+            controller=controller,
+            cases=chosen,
+            repeats=repeats,
+            max_steps=max_steps,
+            seed=seed,
+            coefficients=coefs,
+        )
+        learned: Policy | None = None
+        policy_source: str | None = None
+        if config.needs_policy:
+            learned, policy_source = _load_policy(policy)
+            learned.brain(controller)  # refuse a policy without this learner's tables
+        elif policy is not None:
+            err.print(f"note: the {controller} controller uses no policy; --policy ignored")
+    except (InputError, SceneFormatError, PolicyError) as exc:
+        raise _fail(exc) from None
+
+    specs = plan_runs([s for s, _ in loaded], config)
+    out.print(
+        f"Evaluating [bold]{controller}[/] on {len(loaded)} scene(s), "
+        f"{len(chosen)} case(s) × {repeats} repeat(s): {len(specs)} runs"
+        + (f" on {jobs} processes" if jobs > 1 else ""),
+        highlight=False,
+    )
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        console=err,
+        transient=True,
+    ) as progress:
+        task = progress.add_task("runs", total=len(specs))
+
+        def advance(record: RunRecord) -> None:
+            progress.update(
+                task,
+                advance=1,
+                description=f"{record.scene} start {record.start} {record.case} "
+                f"#{record.repeat}: {record.steps} steps",
+            )
+
+        records = run_protocol(
+            [s for s, _ in loaded], config, policy=learned, jobs=jobs, progress=advance
+        )
+    summary = summarize(records)
+    print_summary(out, summary, records)
+    if json_path is not None:
+        data = {
+            "runs": [r.as_dict() for r in records],
+            "summary": {**summary.as_dict(), "config": _config_dict(config, loaded, policy_source)},
+        }
+        try:
+            json_path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", "utf-8")
+        except OSError as exc:
+            raise _fail(f"--json {json_path}: cannot write the results ({exc.strerror})") from None
+        out.print(f"Wrote {len(records)} runs and the summary to {json_path}", highlight=False)

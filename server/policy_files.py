@@ -1,0 +1,56 @@
+"""Policy files on disk, and the policy shipped inside the package.
+
+``server.deliberation.policy`` turns policies into bytes and back; this module does the
+reading and writing, so that the robot's mind stays free of I/O.
+"""
+
+from __future__ import annotations
+
+import os
+from importlib import resources
+from pathlib import Path
+
+from server.deliberation.policy import Policy, PolicyError
+
+__all__ = ["SHIPPED_POLICY", "read_policy", "shipped_policy", "write_policy"]
+
+SHIPPED_POLICY = "maxq-policy.npz"
+"""The trained policy that ships in ``server/data/`` (made by `hri-console train`)."""
+
+
+def read_policy(path: str | os.PathLike[str]) -> Policy:
+    """Read a policy file; ``PolicyError`` names the file and what is wrong with it."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise PolicyError(
+            f"{path}: no such policy file; train one with `hri-console train --out {path}`"
+        ) from None
+    except IsADirectoryError:
+        raise PolicyError(f"{path}: is a directory, not a policy file") from None
+    except OSError as exc:
+        raise PolicyError(f"{path}: cannot read the policy file ({exc.strerror})") from None
+    return Policy.from_bytes(data, source=str(path))
+
+
+def write_policy(path: str | os.PathLike[str], policy: Policy) -> Path:
+    """Write ``policy`` to ``path`` (atomically: a partial file never replaces a good one)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(policy.to_bytes())
+    tmp.replace(path)
+    return path
+
+
+def shipped_policy() -> Policy:
+    """The trained MAXQ policy that ships with the console."""
+    ref = resources.files("server") / "data" / SHIPPED_POLICY
+    try:
+        data = ref.read_bytes()
+    except FileNotFoundError:
+        raise PolicyError(
+            f"the package has no shipped policy ({ref}); reinstall the console or pass "
+            "--policy FILE"
+        ) from None
+    return Policy.from_bytes(data, source=f"shipped policy {SHIPPED_POLICY}")

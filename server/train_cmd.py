@@ -1,0 +1,214 @@
+"""``hri-console train``: MAXQ and flat Q-learning on freshly generated scenes.
+
+Writes the policy file (both learners' tables), the learning curves as CSV and as a PNG like
+the paper's Fig. 7a, and prints each learner's stored values and convergence.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from server.deliberation.policy import Policy
+from server.deliberation.training import (
+    TrainingConfig,
+    TrainingRun,
+    TrialRecord,
+    convergence_trial,
+    moving_average,
+    train,
+)
+from server.policy_files import write_policy
+
+__all__ = ["train_command", "write_curves_png"]
+
+out = Console(soft_wrap=True)
+err = Console(stderr=True, soft_wrap=True)
+
+WINDOW = 50
+"""Trials in the moving average of the curves and of the convergence measure."""
+
+
+def _train_worker(args: tuple[str, TrainingConfig, Any]) -> TrainingRun:
+    learner, config, queue = args
+
+    def progress(record: TrialRecord) -> None:
+        if queue is not None:
+            queue.put((learner, record.trial))
+
+    return train(learner, config, progress=progress)  # type: ignore[arg-type]
+
+
+def write_curves_csv(path: Path, runs: list[TrainingRun]) -> None:
+    """One row per learner and trial."""
+    fields = list(TrialRecord.__dataclass_fields__)
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        for run in runs:
+            for record in run.records:
+                writer.writerow(asdict(record))
+
+
+def write_curves_png(path: Path, runs: list[TrainingRun], *, window: int = WINDOW) -> None:
+    """Reward per trial (moving average) of each learner, like the paper's Fig. 7a."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=120)
+    colours = {"maxq": "#1f77b4", "flat": "#d62728"}
+    labels = {"maxq": "MAXQ", "flat": "flat Q-learning"}
+    for run in runs:
+        rewards = [r.reward for r in run.records]
+        trials = range(1, len(rewards) + 1)
+        ax.plot(trials, rewards, color=colours[run.learner], alpha=0.15, linewidth=0.6)
+        ax.plot(
+            trials,
+            moving_average(rewards, window),
+            color=colours[run.learner],
+            linewidth=1.8,
+            label=f"{labels[run.learner]} ({run.stored_values:,} values)",
+        )
+        conv = convergence_trial(rewards, window=window)
+        if conv < len(rewards):
+            ax.axvline(conv + 1, color=colours[run.learner], linestyle=":", linewidth=1)
+    ax.set_xlabel("trial (a new random scene each)")
+    ax.set_ylabel("total reward per trial")
+    ax.set_title(f"Learning curves (moving average over {window} trials; dotted: 95 % reached)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def train_command(
+    trials: Annotated[int, typer.Option(help="Training trials, a new random scene each.")] = 1800,
+    seed: Annotated[int, typer.Option(help="Seed of the scenes and the learners.")] = 0,
+    out_path: Annotated[
+        Path, typer.Option("--out", help="Policy file to write (.npz, both learners).")
+    ] = Path("policy.npz"),
+    learners: Annotated[
+        str, typer.Option(help="Comma-separated: maxq, flat (both by default).")
+    ] = "maxq,flat",
+    size: Annotated[int, typer.Option(help="Side of the training scenes, cells (8..60).")] = 20,
+    max_steps: Annotated[int, typer.Option(help="Step limit of one trial.")] = 1500,
+    jobs: Annotated[int, typer.Option(help="Learners trained in parallel processes.")] = 2,
+    json_path: Annotated[
+        Path | None, typer.Option("--json", help="Also write a JSON summary here.")
+    ] = None,
+) -> None:
+    """Train MAXQ and flat Q on freshly generated scenes; write the policy and the curves."""
+    names = [n.strip() for n in learners.split(",") if n.strip()]
+    bad = [n for n in names if n not in ("maxq", "flat")]
+    if bad or not names:
+        err.print(f"[bold red]error:[/] --learners {learners!r}: expected maxq and/or flat")
+        raise typer.Exit(2)
+    try:
+        config = TrainingConfig(
+            trials=trials, seed=seed, width=size, height=size, max_steps=max_steps
+        )
+    except ValueError as error:
+        err.print(f"[bold red]error:[/] {error}", highlight=False)
+        raise typer.Exit(2) from None
+    if out_path.parent and not out_path.parent.exists():
+        err.print(f"[bold red]error:[/] --out {out_path}: directory {out_path.parent} is missing")
+        raise typer.Exit(2)
+
+    runs: list[TrainingRun] = []
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+    )
+    with Progress(*columns, console=err) as progress:
+        bars = {n: progress.add_task(f"training {n}", total=trials) for n in names}
+        if jobs > 1 and len(names) > 1:
+            ctx = get_context("spawn")
+            with ctx.Manager() as manager:
+                queue = manager.Queue()
+                with ProcessPoolExecutor(max_workers=min(jobs, len(names)), mp_context=ctx) as ex:
+                    futures = {n: ex.submit(_train_worker, (n, config, queue)) for n in names}
+                    while not all(f.done() for f in futures.values()):
+                        try:
+                            learner, _ = queue.get(timeout=0.2)
+                            progress.advance(bars[learner])
+                        except Exception:
+                            pass
+                    while not queue.empty():
+                        learner, _ = queue.get()
+                        progress.advance(bars[learner])
+                    runs = [futures[n].result() for n in names]
+        else:
+            for n in names:
+                runs.append(
+                    train(n, config, progress=lambda r, n=n: progress.advance(bars[n]))  # type: ignore[arg-type,misc]
+                )
+
+    meta = {
+        "trials": trials,
+        "seed": seed,
+        "scene_size": size,
+        "max_steps": max_steps,
+        "steps_done": {r.learner: r.steps_done for r in runs},
+        "stored_values": {r.learner: r.stored_values for r in runs},
+    }
+    policy = Policy({r.learner: r.tables for r in runs}, meta)
+    write_policy(out_path, policy)
+    stem = out_path.with_suffix("")
+    csv_path = Path(f"{stem}-curves.csv")
+    png_path = Path(f"{stem}-curves.png")
+    write_curves_csv(csv_path, runs)
+    write_curves_png(png_path, runs)
+
+    table = Table(title=f"Training, {trials} trials on {size}×{size} scenes (seed {seed})")
+    for col in (
+        "learner",
+        "stored values",
+        "95 % at trial",
+        "final reward",
+        "final steps",
+        "fully explored (last 10 %)",
+    ):
+        table.add_column(col, justify="right")
+    summary: dict[str, Any] = {"meta": meta, "learners": {}}
+    for run in runs:
+        rewards = [r.reward for r in run.records]
+        conv = convergence_trial(rewards, window=WINDOW)
+        tail = run.records[-max(1, len(run.records) // 10) :]
+        final_reward = sum(r.reward for r in tail) / len(tail)
+        final_steps = sum(r.steps for r in tail) / len(tail)
+        explored = sum(r.fully_explored for r in tail) / len(tail)
+        table.add_row(
+            run.learner,
+            f"{run.stored_values:,}",
+            str(conv + 1) if conv < len(rewards) else "never",
+            f"{final_reward:.0f}",
+            f"{final_steps:.0f}",
+            f"{explored:.0%}",
+        )
+        summary["learners"][run.learner] = {
+            "stored_values": run.stored_values,
+            "convergence_trial": conv + 1 if conv < len(rewards) else None,
+            "final_reward": final_reward,
+            "final_steps": final_steps,
+            "final_fully_explored": explored,
+        }
+    out.print(table)
+    out.print(f"policy: {out_path}\ncurves: {csv_path}, {png_path}", highlight=False)
+    if json_path is not None:
+        json_path.write_text(json.dumps(summary, indent=2) + os.linesep)

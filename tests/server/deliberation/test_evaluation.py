@@ -1,0 +1,474 @@
+"""The evaluation protocol, its statistics and ``hri-console evaluate``, as researchers use them."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import typer
+from scipy import stats
+from typer.testing import CliRunner
+
+from server.deliberation.baselines.flat_q import FlatQTable
+from server.deliberation.evaluation import (
+    CUSTOM_CASE,
+    EvaluationConfig,
+    RunRecord,
+    evaluate,
+    plan_runs,
+    run_seed,
+    select_cases,
+)
+from server.deliberation.evaluation_stats import (
+    anova_steps,
+    paired_tests,
+    spread,
+    summarize,
+)
+from server.deliberation.exploration import WEIGHTING_CASES, ExplorationWeights
+from server.deliberation.maxq.learner import MaxQTables
+from server.deliberation.policy import Policy, PolicyError
+from server.evaluate_cmd import evaluate as evaluate_command
+from server.policy_files import write_policy
+from sim import generate_scene, parse_scene
+
+TINY = """\
+# scene: tiny
+# cell_m: 0.9165
+# start: 1 1 E
+# start: 6 6 W
+........
+.......V
+..#c#...
+..#..#..
+..c..v..
+.#.##...
+........
+R....H..
+"""
+"""8 × 8: a visible victim, a buried one (the operator is asked), rubble, a decoy, a hot pipe."""
+
+RUN_KEYS = {
+    "scene",
+    "start",
+    "case",
+    "repeat",
+    "controller",
+    "seed",
+    "max_steps",
+    "steps",
+    "fully_explored",
+    "coverage",
+    "collisions",
+    "collision_total",
+    "victims_found",
+    "victims_total",
+    "missed_victims",
+    "false_tags",
+    "hc_requests",
+    "operator_moves",
+}
+
+
+def record(
+    steps: float,
+    *,
+    case: str = "equal",
+    start: int = 0,
+    repeat: int = 0,
+    scene: str = "S",
+    controller: str = "frontier",
+) -> RunRecord:
+    """A hand-made run record; only the steps matter to the statistics."""
+    return RunRecord(
+        scene=scene,
+        start=start,
+        case=case,
+        repeat=repeat,
+        controller=controller,
+        seed=0,
+        max_steps=3000,
+        steps=int(steps),
+        fully_explored=True,
+        coverage=1.0,
+        collisions={},
+        collision_total=0,
+        victims_found=2,
+        victims_total=2,
+        missed_victims=0,
+        false_tags=0,
+        hc_requests=1,
+        operator_moves=0,
+        exited=True,
+        fell=False,
+        reward=0.0,
+    )
+
+
+def groups_of(steps: dict[str, list[float]]) -> list[RunRecord]:
+    """Records of one scene: case → steps by repeat (start 0)."""
+    return [
+        record(s, case=c, repeat=i) for c, values in steps.items() for i, s in enumerate(values)
+    ]
+
+
+@pytest.fixture
+def tiny_file(tmp_path: Path) -> Path:
+    path = tmp_path / "tiny.txt"
+    path.write_text(TINY, encoding="utf-8")
+    return path
+
+
+def cli() -> typer.Typer:
+    app = typer.Typer()
+    app.command()(evaluate_command)
+    return app
+
+
+def invoke(*args: str) -> tuple[int, str, str]:
+    result = CliRunner().invoke(cli(), list(args), terminal_width=200)
+    return result.exit_code, result.stdout, result.stderr
+
+
+# -- statistics --------------------------------------------------------------------------------
+def test_mean_and_sigma_are_the_sample_ones():
+    s = spread([2, 4, 4, 4, 5, 5, 7, 9])
+    assert (s.n, s.mean) == (8, 5.0)
+    assert s.sd == pytest.approx(math.sqrt(32 / 7))  # Σ(x − 5)² = 32, ddof 1
+    one = spread([7])
+    assert one.mean == 7 and math.isnan(one.sd) and "one run" in one.note
+
+
+def test_anova_matches_a_hand_computation():
+    # Means 2, 4, 6 around 4: SSB = 3·(4 + 0 + 4) = 24 on 2 df, SSW = 3·2 = 6 on 6 df, so
+    # F = 12/1 = 12, and for F(2, 6): P(F > f) = (1 + 2f/6)^(−3) = 5^(−3).
+    result = anova_steps(
+        groups_of({"equal": [1, 2, 3], "terrain": [3, 4, 5], "travel": [5, 6, 7]}), scene="S"
+    )
+    assert (result.df_between, result.df_within) == (2, 6)
+    assert result.f == pytest.approx(12.0)
+    assert result.p == pytest.approx(1 / 125)
+    assert result.cases == ("equal", "terrain", "travel") and result.note == ""
+
+
+def test_anova_matches_scipy_on_uneven_groups():
+    steps = {"equal": [812, 790, 845], "terrain": [901, 870], "neighbours": [760, 798, 777, 802]}
+    result = anova_steps(groups_of(steps), scene="S")
+    expected = stats.f_oneway(*steps.values())
+    assert result.f == pytest.approx(expected.statistic)
+    assert result.p == pytest.approx(expected.pvalue)
+
+
+def test_paired_t_test_matches_a_hand_computation():
+    # travel − equal = −1, −2, −3: mean −2, s = 1, t = −2/(1/√3) = −2√3 on 2 df, and for
+    # t(2): P(T < t) = 1/2 + t/(2√(2 + t²)) = 1/2 − √(3/14).
+    runs = groups_of({"equal": [11, 12, 13], "travel": [10, 10, 10]})
+    (test,) = paired_tests(runs, scene="S")
+    assert (test.case, test.other, test.n_pairs, test.df) == ("travel", "equal", 3, 2)
+    assert test.mean_difference == pytest.approx(-2.0)
+    assert test.t == pytest.approx(-2 * math.sqrt(3))
+    assert test.p == pytest.approx(0.5 - math.sqrt(3 / 14))
+    assert test.alternative == "less"
+
+
+def test_paired_t_tests_match_scipy_and_pair_by_start_and_repeat():
+    travel = {(0, 0): 700, (0, 1): 720, (1, 0): 690, (1, 1): 760}
+    equal = {(0, 0): 750, (0, 1): 730, (1, 0): 740, (1, 1): 770}
+    runs = [record(v, case="travel", start=s, repeat=r) for (s, r), v in travel.items()]
+    # The other case's records in another order: pairs must follow (start, repeat).
+    runs += [record(v, case="equal", start=s, repeat=r) for (s, r), v in reversed(equal.items())]
+    (test,) = paired_tests(runs, scene="S")
+    keys = sorted(travel)
+    expected = stats.ttest_rel(
+        [travel[k] for k in keys], [equal[k] for k in keys], alternative="less"
+    )
+    assert test.t == pytest.approx(expected.statistic)
+    assert test.p == pytest.approx(expected.pvalue)
+    assert test.p < 0.05  # travel needed fewer steps in every pair
+
+
+def test_travel_is_tested_against_every_other_case():
+    runs = groups_of(
+        {
+            "equal": [9, 8, 12],
+            "terrain": [10, 12, 11],
+            "neighbours": [9, 13, 10],
+            "travel": [7, 8, 6],
+        }
+    )
+    tests = paired_tests(runs, scene="S")
+    assert [t.other for t in tests] == ["equal", "terrain", "neighbours"]
+    assert all(t.mean_difference < 0 for t in tests)
+
+
+@pytest.mark.parametrize(
+    ("steps", "note"),
+    [
+        ({"equal": [5], "travel": [7]}, "one run per case"),
+        ({"equal": [5, 5], "travel": [7, 7]}, "no variance within cases"),
+        ({"equal": [5, 5], "travel": [5, 5]}, "same number of steps"),
+        ({"travel": [5, 6, 7]}, "at least two cases"),
+    ],
+)
+def test_degenerate_anova_is_nan_with_a_note(steps: dict[str, list[float]], note: str):
+    result = anova_steps(groups_of(steps), scene="S")
+    assert math.isnan(result.f) and math.isnan(result.p)
+    assert note in result.note
+
+
+@pytest.mark.parametrize(
+    ("steps", "note"),
+    [
+        ({"equal": [5], "travel": [7]}, "at least two pairs, got 1"),
+        ({"equal": [5, 6], "travel": [5, 6]}, "same steps in every pair"),
+        ({"equal": [5, 9], "travel": [7, 11]}, "same 2 steps"),
+    ],
+)
+def test_degenerate_t_test_is_nan_with_a_note(steps: dict[str, list[float]], note: str):
+    (test,) = paired_tests(groups_of(steps), scene="S")
+    assert math.isnan(test.t) and math.isnan(test.p)
+    assert note in test.note
+
+
+def test_a_summary_of_one_repeat_is_strict_json_with_notes():
+    runs = groups_of({"equal": [5], "travel": [7]})
+    summary = summarize(runs)
+    data = summary.as_dict()
+    text = json.dumps(data, allow_nan=False)  # no NaN slips into the JSON
+    scene = json.loads(text)["scenes"]["S"]
+    assert scene["cases"]["equal"]["steps"] == {
+        "n": 1,
+        "mean": 5.0,
+        "sd": None,
+        "note": "one run: σ needs at least two",
+    }
+    assert scene["anova"]["f"] is None and scene["anova"]["note"]
+    assert scene["travel_tests"]["equal"]["p"] is None
+    assert scene["all"]["steps"]["mean"] == 6.0
+
+
+def test_without_the_travel_case_there_is_nothing_to_t_test():
+    summary = summarize(groups_of({"equal": [5, 6], "terrain": [7, 9]}))
+    scene = summary.scene("S")
+    assert scene.tests == () and "no 'travel' case" in scene.notes[0]
+    assert not math.isnan(scene.anova.f)
+
+
+def test_summaries_are_per_controller():
+    with pytest.raises(ValueError, match="one controller at a time"):
+        summarize([record(5), record(6, controller="maxq")])
+
+
+# -- the protocol ------------------------------------------------------------------------------
+def test_seeds_depend_on_scene_start_case_and_repeat_only():
+    assert run_seed(0, "A", 0, "travel", 0) == 262234102606425  # stable across processes
+    keys = [
+        (s, st, c, r) for s in "AB" for st in range(3) for c in WEIGHTING_CASES for r in range(6)
+    ]
+    assert len({run_seed(0, *k) for k in keys}) == len(keys)
+    assert run_seed(1, "A", 0, "travel", 0) != run_seed(0, "A", 0, "travel", 0)
+    scene = parse_scene(TINY)
+    frontier = plan_runs([scene], EvaluationConfig("frontier", repeats=2))
+    maxq = plan_runs([scene], EvaluationConfig("maxq", repeats=2))
+    assert [r.seed for r in frontier] == [r.seed for r in maxq]  # every controller, same slips
+    assert len(frontier) == 2 * 4 * 2
+
+
+def test_a_frontier_evaluation_is_the_paper_protocol_and_repeatable():
+    scene = parse_scene(TINY)
+    config = EvaluationConfig("frontier", repeats=1, max_steps=400)
+    seen: list[RunRecord] = []
+    runs = evaluate([scene], config, progress=seen.append)
+    assert [(r.start, r.case) for r in runs] == [(s, c) for s in (0, 1) for c in WEIGHTING_CASES]
+    assert seen == runs
+    for run in runs:
+        assert run.fully_explored and run.coverage == 1.0
+        assert (run.victims_found, run.victims_total, run.false_tags) == (2, 2, 0)
+        assert run.collision_total == 0
+        assert run.hc_requests >= 1  # the buried victim is uncertain: the operator is asked
+    assert evaluate([scene], config) == runs
+
+
+def test_runs_in_worker_processes_equal_runs_in_one():
+    scene = parse_scene(TINY)
+    config = EvaluationConfig("frontier", cases=select_cases("equal,travel"), repeats=1)
+    assert evaluate([scene], config, jobs=2) == evaluate([scene], config)
+
+
+def test_learned_controllers_run_from_a_policy_of_fresh_tables():
+    scene = parse_scene(TINY)
+    policy = Policy({"maxq": MaxQTables(), "flat": FlatQTable()})
+    for name in ("maxq", "flat"):
+        config = EvaluationConfig(name, cases=select_cases("travel"), repeats=1, max_steps=30)
+        runs = evaluate([scene], config, policy=policy)
+        assert [r.controller for r in runs] == [name, name]
+        assert all(r.steps <= 30 and r.victims_total == 2 for r in runs)
+    with pytest.raises(PolicyError, match="needs a policy"):
+        evaluate([scene], EvaluationConfig("maxq"))
+    with pytest.raises(PolicyError, match="no flat-Q table"):
+        evaluate([scene], EvaluationConfig("flat"), policy=Policy({"maxq": MaxQTables()}))
+
+
+def test_the_step_limit_grows_with_the_scene():
+    small, big = generate_scene(20, 20, seed=1), generate_scene(40, 40, seed=1)
+    assert EvaluationConfig("frontier").step_limit(small) == 3000
+    assert EvaluationConfig("frontier").step_limit(big) == 4 * 40 * 40
+    assert EvaluationConfig("frontier", max_steps=50).step_limit(big) == 50
+
+
+def test_cases_are_chosen_by_name_and_custom_weights_add_one():
+    assert [n for n, _ in select_cases("all")] == list(WEIGHTING_CASES)
+    chosen = select_cases("travel, equal,travel", custom=ExplorationWeights(2, 3, 4))
+    assert [n for n, _ in chosen] == ["travel", "equal", CUSTOM_CASE]
+    with pytest.raises(ValueError, match="'speed' is not a weighting case"):
+        select_cases("equal,speed")
+    with pytest.raises(ValueError, match="repeats = 0"):
+        EvaluationConfig("frontier", repeats=0)
+
+
+# -- the command -------------------------------------------------------------------------------
+def test_the_command_evaluates_a_scene_file_and_writes_the_json(tiny_file: Path, tmp_path: Path):
+    out = tmp_path / "out.json"
+    code, stdout, stderr = invoke(
+        "--scenes", str(tiny_file), "--controller", "frontier", "--repeats", "1", "--json", str(out)
+    )
+    assert code == 0, stderr
+    assert "scene tiny" in stdout and "ANOVA of steps across 4 cases" in stdout
+    assert "paired t-test, travel < equal (n = 2)" in stdout
+    data = json.loads(out.read_text())
+    assert set(data) == {"runs", "summary"}
+    assert len(data["runs"]) == 2 * 4
+    for run in data["runs"]:
+        assert set(run) >= RUN_KEYS
+        assert 0.0 <= run["coverage"] <= 1.0 and isinstance(run["collisions"], dict)
+    summary = data["summary"]
+    assert summary["controller"] == "frontier"
+    assert summary["config"]["scenes"][0]["source"] == str(tiny_file)
+    scene = summary["scenes"]["tiny"]
+    assert set(scene["cases"]) == set(WEIGHTING_CASES)
+    for case in scene["cases"].values():
+        for measure in ("steps", "coverage", "collisions", "victims_found"):
+            assert set(case[measure]) == {"n", "mean", "sd", "note"}
+        assert case["runs"] == 2 and case["victims_total"] == 2
+    assert {"f", "p", "df_between", "df_within", "note"} <= set(scene["anova"])
+    assert set(scene["travel_tests"]) == {"equal", "terrain", "neighbours"}
+
+
+def test_a_directory_means_every_scene_file_in_it(tmp_path: Path):
+    for name in ("one", "two"):
+        (tmp_path / f"{name}.txt").write_text(TINY.replace("scene: tiny", f"scene: {name}"))
+    (tmp_path / "notes.md").write_text("not a scene")
+    out = tmp_path / "out.json"
+    code, _, stderr = invoke(
+        "--scenes", str(tmp_path), "--controller", "frontier", "--cases", "travel",
+        "--repeats", "1", "--json", str(out),
+    )  # fmt: skip
+    assert code == 0, stderr
+    assert sorted(json.loads(out.read_text())["summary"]["scenes"]) == ["one", "two"]
+
+
+def test_a_maxq_policy_file_is_used(tiny_file: Path, tmp_path: Path):
+    policy = write_policy(tmp_path / "p.npz", Policy({"maxq": MaxQTables()}))
+    out = tmp_path / "out.json"
+    code, _, stderr = invoke(
+        "--scenes", str(tiny_file), "--controller", "maxq", "--policy", str(policy),
+        "--cases", "equal,travel", "--repeats", "1", "--max-steps", "20", "--json", str(out),
+    )  # fmt: skip
+    assert code == 0, stderr
+    data = json.loads(out.read_text())
+    assert {r["controller"] for r in data["runs"]} == {"maxq"}
+    assert data["summary"]["config"]["policy"] == str(policy)
+
+
+def _policy_version(version: int) -> bytes:
+    with np.load(io.BytesIO(Policy({"maxq": MaxQTables()}).to_bytes())) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    arrays["version"] = np.array(version)
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    return buffer.getvalue()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ["--controller", "greedy"],
+            "--controller 'greedy': unknown controller; give one of maxq, flat, frontier",
+        ),
+        (["--cases", "equal,fast"], "'fast' is not a weighting case"),
+        (["--repeats", "0"], "--repeats 0: must be at least 1"),
+        (["--max-steps", "0"], "--max-steps 0: must be at least 1"),
+        (["--jobs", "0"], "--jobs 0: must be at least 1"),
+        (["--weights", "1,0,20"], "exploration weight w_p = 0.0 must be a positive finite number"),
+        (["--weights", "1,x,20"], "--weights '1,x,20': 'x' is not a number"),
+        (["--weights", "1,20"], "give three numbers w_l,w_p,w_q"),
+        (["--coefficients", "l=4,4,2"], "breaks the paper's rule l1 > l2 > l3 > 1 (eq. 8)"),
+        (["--coefficients", "q=5,4,3,1"], "q4 = 1 is not greater than 1"),
+        (["--coefficients", "z=1"], "'z=1' is not NAME=V1,V2"),
+        (["--json", "/nonexistent/dir/out.json"], "the directory /nonexistent/dir does not exist"),
+    ],
+)
+def test_bad_options_are_refused_before_anything_runs(
+    tiny_file: Path, args: list[str], message: str
+):
+    base = ["--scenes", str(tiny_file), "--controller", "frontier"]
+    code, stdout, stderr = invoke(*base, *args)
+    assert code == 2
+    assert message in stderr
+    assert "Evaluating" not in stdout
+
+
+def test_bad_scenes_are_refused_with_file_line_and_column(tmp_path: Path, tiny_file: Path):
+    broken = tmp_path / "broken.txt"
+    broken.write_text(TINY.replace("..c..v..", "..c..x.."))
+    code, stdout, stderr = invoke(
+        "--scenes", str(tiny_file), str(broken), "--controller", "frontier"
+    )
+    assert code == 2 and "Evaluating" not in stdout
+    assert f"{broken}:9:6: unknown cell character 'x'" in stderr
+
+    code, _, stderr = invoke("--scenes", str(tmp_path / "gone.txt"), "--controller", "frontier")
+    assert code == 2 and f"{tmp_path / 'gone.txt'}: no such scene file or directory" in stderr
+
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    code, _, stderr = invoke("--scenes", str(empty), "--controller", "frontier")
+    assert code == 2 and f"{empty}: no *.txt scene files in this directory" in stderr
+
+    twin = tmp_path / "twin.txt"
+    twin.write_text(TINY)
+    code, _, stderr = invoke("--scenes", str(tiny_file), str(twin), "--controller", "frontier")
+    assert code == 2 and f"{twin} and {tiny_file} both hold scene 'tiny'" in stderr
+
+
+def test_bad_policies_are_refused_with_what_and_where(tmp_path: Path, tiny_file: Path):
+    def refused(policy: Path, controller: str = "maxq") -> str:
+        code, stdout, stderr = invoke(
+            "--scenes", str(tiny_file), "--controller", controller, "--policy", str(policy)
+        )
+        assert code == 2 and "Evaluating" not in stdout
+        return stderr
+
+    missing = tmp_path / "missing.npz"
+    assert f"{missing}: no such policy file" in refused(missing)
+    corrupt = tmp_path / "corrupt.npz"
+    corrupt.write_bytes(b"these are not the tables you are looking for")
+    assert f"{corrupt}: not a policy file" in refused(corrupt)
+    old = tmp_path / "old.npz"
+    old.write_bytes(_policy_version(7))
+    assert f"{old}: policy version 7, this console reads version 1" in refused(old)
+    maxq_only = write_policy(tmp_path / "maxq.npz", Policy({"maxq": MaxQTables()}))
+    assert "no flat-Q table" in refused(maxq_only, "flat")
+
+
+def test_the_console_has_the_evaluate_command():
+    from server.cli import app
+
+    result = CliRunner().invoke(app, ["evaluate", "--help"], terminal_width=200)
+    assert result.exit_code == 0
+    assert "--controller" in result.stdout and "--repeats" in result.stdout

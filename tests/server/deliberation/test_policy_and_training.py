@@ -1,0 +1,138 @@
+"""Policy files (versioned, checked) and the training loop."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from server.cli import app
+from server.deliberation.baselines.flat_q import FlatQTable
+from server.deliberation.controller import Controller
+from server.deliberation.maxq.learner import MaxQTables
+from server.deliberation.policy import Policy, PolicyError
+from server.deliberation.training import (
+    TrainingConfig,
+    convergence_trial,
+    moving_average,
+    train,
+)
+from server.policy_files import read_policy, write_policy
+
+
+def test_policy_round_trip_keeps_every_table(tmp_path: Path) -> None:
+    maxq, flat = MaxQTables(), FlatQTable()
+    rng = np.random.default_rng(0)
+    for table in maxq.V.values():
+        table[...] = rng.normal(size=table.shape)
+    flat.Q[...] = rng.normal(size=flat.Q.shape)
+    path = write_policy(tmp_path / "p.npz", Policy({"maxq": maxq, "flat": flat}, {"trials": 3}))
+    back = read_policy(path)
+    assert back.meta == {"trials": 3}
+    for name, table in maxq.arrays().items():
+        np.testing.assert_array_equal(back.maxq_tables().arrays()[name], table)
+    assert isinstance(back.tables["flat"], FlatQTable)
+    np.testing.assert_array_equal(back.tables["flat"].Q, flat.Q)
+
+
+def test_missing_corrupt_and_wrong_version_policies_are_refused(tmp_path: Path) -> None:
+    with pytest.raises(PolicyError, match="no such policy file"):
+        read_policy(tmp_path / "none.npz")
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip at all")
+    with pytest.raises(PolicyError, match=r"bad\.npz: not a policy file"):
+        read_policy(bad)
+    good = Policy({"maxq": MaxQTables()}).to_bytes()
+    truncated = tmp_path / "cut.npz"
+    truncated.write_bytes(good[: len(good) // 2])
+    with pytest.raises(PolicyError, match="cut.npz"):
+        read_policy(truncated)
+    buffer = io.BytesIO()
+    np.savez(buffer, format=np.array("usar-hri-policy"), version=np.array(99))
+    old = tmp_path / "old.npz"
+    old.write_bytes(buffer.getvalue())
+    with pytest.raises(PolicyError, match="version 99"):
+        read_policy(old)
+    buffer = io.BytesIO()
+    arrays = {f"maxq/{k}": v for k, v in MaxQTables().arrays().items()}
+    arrays["maxq/V.forward"] = np.zeros(3)
+    np.savez(buffer, format=np.array("usar-hri-policy"), version=np.array(1), **arrays)
+    shape = tmp_path / "shape.npz"
+    shape.write_bytes(buffer.getvalue())
+    with pytest.raises(PolicyError, match="V.forward.*shape"):
+        read_policy(shape)
+
+
+def test_a_policy_without_maxq_cannot_drive() -> None:
+    policy = Policy({"flat": FlatQTable()})
+    with pytest.raises(PolicyError, match="no MAXQ tables"):
+        Controller(8, 8, cell_m=0.9, policy=policy)
+
+
+def test_training_is_reproducible_and_learns() -> None:
+    config = TrainingConfig(trials=4, width=10, height=10, max_steps=300)
+    a = train("maxq", config)
+    b = train("maxq", config)
+    assert [r.reward for r in a.records] == [r.reward for r in b.records]
+    assert a.steps_done > 0
+    assert any(np.any(t != 0) for t in a.tables.arrays().values())
+    flat = train("flat", config)
+    assert flat.stored_values > 10 * a.stored_values
+
+
+def test_training_config_is_checked() -> None:
+    with pytest.raises(ValueError, match="trials"):
+        TrainingConfig(trials=0)
+    with pytest.raises(ValueError, match="8 to 60"):
+        TrainingConfig(width=100)
+    with pytest.raises(ValueError, match="learner"):
+        train("deep", TrainingConfig(trials=1))  # type: ignore[arg-type]
+
+
+def test_convergence_trial_on_a_known_curve() -> None:
+    rewards = [0.0] * 10 + [100.0] * 90
+    assert moving_average([1.0, 3.0, 5.0], 2) == [1.0, 2.0, 4.0]
+    # With a window of 1, 95 % of the rise from 0 to 100 is first reached at trial 10.
+    assert convergence_trial(rewards, window=1) == 10
+    assert convergence_trial([5.0] * 10, window=3) == 0
+    with pytest.raises(ValueError):
+        convergence_trial([])
+
+
+def test_train_command_writes_policy_curves_and_png(tmp_path: Path) -> None:
+    out = tmp_path / "policy.npz"
+    result = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "--trials",
+            "3",
+            "--size",
+            "8",
+            "--max-steps",
+            "120",
+            "--jobs",
+            "1",
+            "--out",
+            str(out),
+            "--json",
+            str(tmp_path / "s.json"),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    policy = read_policy(out)
+    assert set(policy.tables) == {"maxq", "flat"}
+    assert (tmp_path / "policy-curves.csv").read_text().count("\n") == 1 + 2 * 3
+    assert (tmp_path / "policy-curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "40,320" in result.output  # flat Q's table size, printed
+
+
+def test_train_command_refuses_bad_input(tmp_path: Path) -> None:
+    runner = CliRunner()
+    result = runner.invoke(app, ["train", "--learners", "deep", "--out", str(tmp_path / "p")])
+    assert result.exit_code == 2 and "maxq and/or flat" in result.output
+    result = runner.invoke(app, ["train", "--out", str(tmp_path / "missing" / "p.npz")])
+    assert result.exit_code == 2 and "missing" in result.output
