@@ -180,6 +180,7 @@ def serve(
     """Run the console: REST + WebSockets (and the viser console's port); Ctrl-C stops it."""
     import pydantic
 
+    from hri_web import ViserConsole, console_urls, pages
     from server.serve import run_server
     from server.settings import Settings
 
@@ -205,9 +206,20 @@ def serve(
             f"--{str(e['loc'][0]).replace('_', '-')}: {e['msg']}" for e in error.errors()
         )
         raise _fail(ValueError(faults)) from None
+
+    def viser_console(runtime: Any, tokens: Any) -> ViserConsole:
+        return ViserConsole(runtime, tokens, host=settings.host, port=settings.viser_port)
+
     try:
-        run_server(settings, out=out, err=err)
-    except ConsoleError as error:
+        run_server(
+            settings,
+            out=out,
+            err=err,
+            companions=[viser_console],
+            routers=[pages.router],
+            viser_urls=console_urls,
+        )
+    except (ConsoleError, OSError) as error:
         raise _fail(error) from None
 
 

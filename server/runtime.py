@@ -199,6 +199,7 @@ class Runtime:
         self._frame: SensorFrame | None = None
         self._frame_fresh = False
         self._tasks: list[asyncio.Task[None]] = []
+        self._recorders: list[asyncio.Task[None]] = []
         self._side_tasks: set[asyncio.Task[Event]] = set()
         self._closing = False
         self.counts: dict[str, int] = dict.fromkeys(
@@ -245,6 +246,11 @@ class Runtime:
         await self.bus.publish(SessionEnded("shutdown"))
         await self.bridge.close()
         self.bus.close()
+        # The recorder never loses an event: let each feed drain what is queued, then end.
+        for task in self._recorders:
+            with contextlib.suppress(asyncio.CancelledError):
+                await asyncio.wait_for(task, timeout=5.0)
+        self._recorders = []
 
     def add_recorder(self, sink: EventSink, *, maxsize: int = 10_000) -> asyncio.Task[None]:
         """Feed ``sink`` every event from now on (lossless); returns the feeding task."""
@@ -256,7 +262,7 @@ class Runtime:
                     sink.record(event)
 
         task = asyncio.create_task(feed(), name="recorder-feed")
-        self._tasks.append(task)
+        self._recorders.append(task)
         return task
 
     def subscribe(self, *, maxsize: int = 256) -> Subscription:
@@ -516,6 +522,9 @@ class Runtime:
                 ) from error
             self.scene, self.start_index = scene, start
             self.controller = self._controller_factory(scene, self._mode, self._weights)
+            # A new controller numbers its prompts from 1 again: the old session's closed ids
+            # must not hide its prompts (the robot would wait for an answer nobody is asked).
+            self._closed_prompts.clear()
             self._session_over = False
             self._frame = None
             self._frame_fresh = False

@@ -8,13 +8,15 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+from collections.abc import Sequence
 from typing import Any
 
 import uvicorn
+from fastapi import APIRouter
 from rich.console import Console
 
 from robot_bridge.bridge import Bridge
-from server.api.app import create_app
+from server.api.app import CompanionFactory, create_app
 from server.deliberation.decisions import Mode
 from server.errors import RobotSetupError
 from server.robots import RobotFactory, load_scene
@@ -51,7 +53,9 @@ def _controller_factory(settings: Settings) -> Any:
 def build_runtime(settings: Settings) -> Runtime:
     """The runtime ``settings`` describe: the robot, the controller, the deadman's clocks."""
     scene = load_scene(settings.scene)
-    robots = RobotFactory(move_seconds=settings.move_seconds, seed=settings.seed)
+    robots = RobotFactory(
+        move_seconds=settings.move_seconds, seed=settings.seed, cameras=settings.cameras
+    )
     if settings.bridge == "sim":
         driver = robots.simulator(scene, settings.start)
     else:
@@ -63,6 +67,7 @@ def build_runtime(settings: Settings) -> Runtime:
         keepalive_s=settings.keepalive_s,
         command_max_age_s=settings.command_max_age_s,
         state_hz=settings.state_hz,
+        idle_s=1.0 / settings.sense_hz,
     )
     return Runtime(
         Bridge(driver, quiet_s=1.0),
@@ -104,8 +109,19 @@ class _ConsoleServer(uvicorn.Server):
             self._announce(port)
 
 
-def run_server(settings: Settings, *, out: Console, err: Console) -> None:
-    """Serve until Ctrl-C; build errors of the robot surface before anything is bound."""
+def run_server(
+    settings: Settings,
+    *,
+    out: Console,
+    err: Console,
+    companions: Sequence[CompanionFactory] = (),
+    routers: Sequence[APIRouter] = (),
+    viser_urls: Any = None,
+) -> None:
+    """Serve until Ctrl-C; build errors of the robot surface before anything is bound.
+
+    ``companions`` run beside the runtime (the viser console), ``routers`` are served beside
+    the API (the pages); ``viser_urls(host, http_port, viser_port, tokens)`` names their URLs."""
     tokens = resolve_tokens(settings)
     load_scene(settings.scene)  # a bad scene fails here, with its file and line
     if not is_loopback(settings.host) and not settings.tokens_configured:
@@ -121,17 +137,22 @@ def run_server(settings: Settings, *, out: Console, err: Console) -> None:
         out.print(f"USAR HRI console on http://{settings.host}:{port}", highlight=False)
         for name, url in urls.items():
             out.print(f"  {name:<13}{url}", highlight=False, markup=False)
-        out.print(
-            f"  {'viser':<13}port {settings.viser_port} (the viser console is not part of "
-            "this build yet)",
-            highlight=False,
-        )
+        viser_port = getattr(getattr(app.state, "runtime", None), "viser_port", None)
+        if viser_urls is not None:
+            for name, url in viser_urls(settings.host, port, viser_port, tokens).items():
+                out.print(f"  {name:<13}{url}", highlight=False, markup=False)
         if tokens.generated:
             out.print(f"  tokens generated for: {', '.join(tokens.generated)}", highlight=False)
         out.print("ready; Ctrl-C stops the robot and the console", highlight=False)
         out.file.flush()
 
-    app = create_app(settings, lambda: build_runtime(settings), tokens=tokens)
+    app = create_app(
+        settings,
+        lambda: build_runtime(settings),
+        tokens=tokens,
+        companions=companions,
+        routers=routers,
+    )
     config = uvicorn.Config(
         app,
         host=settings.host,

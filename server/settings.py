@@ -41,6 +41,11 @@ class Settings(BaseSettings):
     speed: str = "1.0"
     """Simulator speed: a factor of real time (``1.0``: a move takes one second) or ``max``."""
     seed: int = 0
+    cameras: bool = True
+    """Whether the simulated robot renders its front and rear cameras (the console shows
+    them; a serial robot's cameras are separate devices)."""
+    sense_hz: float = Field(default=15.0, gt=0, le=100)
+    """How often the robot is sensed while it stands still: the console's video rate."""
     brain: Literal["maxq", "frontier"] = "maxq"
     """Who chooses in the controller: the MAXQ agent (the paper's), or the nearest-frontier
     baseline (no learning; what studies compare against)."""

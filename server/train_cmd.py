@@ -36,8 +36,11 @@ __all__ = ["train_command", "write_curves_png"]
 out = Console(soft_wrap=True)
 err = Console(stderr=True, soft_wrap=True)
 
-WINDOW = 50
-"""Trials in the moving average of the curves and of the convergence measure."""
+WINDOW = 20
+"""Trials in the moving average of the plotted curves."""
+CONVERGENCE_WINDOW = 10
+"""Trials in the moving average the convergence trial is read from: short, so that it
+tells when a learner got there rather than how long the average takes to catch up."""
 
 
 def _train_worker(args: tuple[str, TrainingConfig, Any]) -> TrainingRun:
@@ -82,7 +85,7 @@ def write_curves_png(path: Path, runs: list[TrainingRun], *, window: int = WINDO
             linewidth=1.8,
             label=f"{labels[run.learner]} ({run.stored_values:,} values)",
         )
-        conv = convergence_trial(rewards, window=window)
+        conv = convergence_trial(rewards, window=CONVERGENCE_WINDOW)
         if conv < len(rewards):
             ax.axvline(conv + 1, color=colours[run.learner], linestyle=":", linewidth=1)
     ax.set_xlabel("trial (a new random scene each)")
@@ -188,7 +191,7 @@ def train_command(
     summary: dict[str, Any] = {"meta": meta, "learners": {}}
     for run in runs:
         rewards = [r.reward for r in run.records]
-        conv = convergence_trial(rewards, window=WINDOW)
+        conv = convergence_trial(rewards, window=CONVERGENCE_WINDOW)
         tail = run.records[-max(1, len(run.records) // 10) :]
         final_reward = sum(r.reward for r in tail) / len(tail)
         final_steps = sum(r.steps for r in tail) / len(tail)

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import contextlib
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Callable, Sequence
+from typing import Protocol
 
-from fastapi import FastAPI, Request
+from fastapi import APIRouter, FastAPI, Request
 from fastapi.exception_handlers import http_exception_handler
 from fastapi.responses import JSONResponse, Response
 from starlette.exceptions import HTTPException
@@ -23,7 +24,18 @@ from server.errors import (
 from server.runtime import Runtime
 from server.settings import Settings, Tokens, resolve_tokens
 
-__all__ = ["create_app"]
+__all__ = ["Companion", "CompanionFactory", "create_app"]
+
+
+class Companion(Protocol):
+    """Something that runs beside the runtime for the app's life (the viser console)."""
+
+    async def start(self) -> None: ...
+    async def close(self) -> None: ...
+
+
+CompanionFactory = Callable[[Runtime, Tokens], Companion]
+"""Makes a companion of the started runtime, knowing the console's tokens."""
 
 _STATUS: list[tuple[type[ConsoleError], int]] = [
     (AuthError, 401),
@@ -43,19 +55,30 @@ def create_app(
     runtime_factory: Callable[[], Runtime],
     *,
     tokens: Tokens | None = None,
+    companions: Sequence[CompanionFactory] = (),
+    routers: Sequence[APIRouter] = (),
 ) -> FastAPI:
     """The console's ASGI app. ``runtime_factory`` builds the runtime inside the lifespan
-    (the event loop's own); the lifespan starts it, and on shutdown stops the robot first."""
+    (the event loop's own); the lifespan starts it and its ``companions``, and on shutdown
+    stops the robot first, then the companions. ``routers`` are pages served beside the
+    API (the landing and teleop pages)."""
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         runtime = runtime_factory()
         await runtime.start()
         app.state.runtime = runtime
+        started: list[Companion] = []
         try:
+            for make in companions:
+                companion = make(runtime, app.state.tokens)
+                await companion.start()
+                started.append(companion)
             yield
         finally:
             await runtime.close()
+            for companion in reversed(started):
+                await companion.close()
 
     app = FastAPI(
         title="USAR HRI console",
@@ -105,4 +128,6 @@ def create_app(
     for router in (status, config, mode, bridge, estop, scene, protocol):
         app.include_router(router.router, prefix="/api")
     app.include_router(ws.router)
+    for page in routers:
+        app.include_router(page)
     return app

@@ -234,6 +234,7 @@ class Controller:
         self._candidate: Candidate | None = None
         self._demo: tuple[Primitive, NavState, float] | None = None
         self._avoided: set[tuple[int, int, Heading]] = set()
+        self._asked = False
         self.on_event: Callable[[str, dict[str, Any]], None] | None = None
         """Optional hook the runtime may set: called with (kind, details) on tags,
         dismissals, hand-overs and target changes (no I/O here: the hook does it)."""
@@ -392,6 +393,7 @@ class Controller:
                 cell=None if self.pose is None else (self.pose.x, self.pose.y),
             )
         self._prompt = prompt
+        self._asked = True
         self._give(self.rewards.human_cost, 0)
         self._emit("prompt", {"id": prompt.id, "kind": prompt.kind.value})
         return prompt
@@ -463,6 +465,7 @@ class Controller:
         self.brain.reward(value, steps)
 
     def _outcome(self, action: Action, result: MoveResult, nav: NavState, before: Pose) -> float:
+        self._asked = False
         entered_new = False
         if action in _MOVES and result is MoveResult.DONE:
             x, y = before.ahead(1 if action is Action.FORWARD else -1)
@@ -720,7 +723,8 @@ class Controller:
             explore_new_target=self._new_target,
             explore_moves=explore_plan is not None and bool(explore_plan.actions),
             identify_moves=identify_plan is not None and bool(identify_plan.actions),
-            can_ask=self._mode is Mode.SEMI_AUTO,
+            # One question at a time: after a prompt, the robot moves before it asks again.
+            can_ask=self._mode is Mode.SEMI_AUTO and not self._asked,
             stuck=stuck,
         )
 

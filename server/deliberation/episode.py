@@ -104,8 +104,12 @@ def run_episode(
     exited = False
     idle = 0
     goal: tuple[int, int] | None = None
+    decisions = 0
     while world.steps < max_steps and not world.fallen:
         clock += 1.0
+        decisions += 1
+        if decisions > 4 * max_steps:
+            break  # decisions that move nothing (prompts, refused exits): give up
         if controller.operator_driving:
             assert controller.pose is not None
             if goal is None:

@@ -78,9 +78,9 @@ def allowed_children(
     """
     out: list[Node] = []
     if task is Task.ROOT:
-        out.append(Task.EXPLORE)
-        if s.candidate:
-            out.append(Task.IDENTIFY)
+        # A subtask cannot start in one of its terminal states (Dietterich 2000): Explore
+        # ends when a candidate appears, Identify when none is left.
+        out.append(Task.IDENTIFY if s.candidate else Task.EXPLORE)
         if s.can_ask:
             out.append(Task.HUMAN_ROOT)
     elif task is Task.EXPLORE:

@@ -1,0 +1,229 @@
+"""What a browser actually gets from the viser console while the robot explores.
+
+``hri-console serve`` (simulator at ``--speed`` 4 by default, semi_auto, scene A, the
+nearest-frontier brain; a scripted operator over ``/ws/operator`` answers every prompt and
+starts the scene again when it is explored) and one headless Chromium tab on the viser
+console (operator token).
+Measured in the tab over ``--seconds`` (30 by default): camera, thermal and depth panel
+frames per second (``src`` changes of their images, seen by a MutationObserver in the
+page), map updates per second (WebSocket frames that change the 3-D map: grid tiles,
+robot, trail, cloud, victims, direction; decoded from viser's wire format) and grid-tile
+updates among them, and bytes per second received by the tab. Baseline, measured in the
+same run: the robot's moves per second (``/api/status``), how much there was to show.
+Targets: ≥ 10 camera frames/s, ≥ 5 map updates/s, ≤ 2 MB/s per client.
+
+    python benchmarks/ui_rates.py [--seconds 30] [--speed 4|max] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+import msgspec
+import websockets
+import zstandard
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import report
+
+ROOT = Path(__file__).resolve().parents[1]
+TOKENS = {"operator": "bench-op", "observer": "bench-obs", "experimenter": "bench-exp"}
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking"]
+MAP_NODES = ("/grid", "/robot", "/trail", "/points", "/victims", "/direction", "/utility")
+WATCH_IMAGES = r"""
+window.__srcChanges = {};
+new MutationObserver((records) => {
+  for (const r of records) {
+    if (r.target.tagName !== "IMG") continue;
+    const label = r.target.closest("div").parentElement.innerText.split("\n")[0];
+    window.__srcChanges[label] = (window.__srcChanges[label] || 0) + 1;
+  }
+}).observe(document.body, { attributes: true, attributeFilter: ["src"], subtree: true });
+"""
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+def map_messages(payload: bytes, unpack: zstandard.ZstdDecompressor) -> tuple[int, int]:
+    """``(map messages, grid-tile messages)`` in one viser WebSocket frame."""
+    size = int.from_bytes(payload[:8], "little")
+    compressed = int.from_bytes(payload[8:16], "little")
+    inner = msgspec.msgpack.decode(
+        unpack.decompress(payload[16 : 16 + compressed], max_output_size=size)
+    )
+    found = tiles = 0
+    for message in inner.get("messages", ()):
+        name = str(message.get("name", ""))
+        if name.startswith(MAP_NODES):
+            found += 1
+            tiles += name.startswith("/grid/tile_")
+    return found, tiles
+
+
+async def operator(port: int, stop: threading.Event) -> None:
+    """Answer every prompt; start the scene again when the robot has explored it."""
+    url = f"ws://127.0.0.1:{port}/ws/operator?token={TOKENS['experimenter']}"
+    async with websockets.connect(url, max_queue=None) as ws:
+        next_id = 0
+        while not stop.is_set():
+            try:
+                message = json.loads(await asyncio.wait_for(ws.recv(), 0.5))
+            except TimeoutError:
+                continue
+            next_id += 1
+            if message["type"] == "prompt":
+                answer = {"victim": "tag", "direction": "N", "takeover": "reject"}
+                await ws.send(
+                    json.dumps(
+                        {
+                            "type": "prompt_response",
+                            "id": next_id,
+                            "prompt_id": message["prompt_id"],
+                            "response": answer[message["kind"]],
+                        }
+                    )
+                )
+            elif message["type"] == "state" and message["done"]:
+                await asyncio.to_thread(
+                    httpx.post,
+                    f"http://127.0.0.1:{port}/api/scene/reset",
+                    headers={"Authorization": f"Bearer {TOKENS['experimenter']}"},
+                )
+                await asyncio.sleep(0.5)
+
+
+def measure(seconds: float, speed: str) -> dict[str, Any]:
+    from playwright.sync_api import sync_playwright
+
+    http_port, viser_port = free_port(), free_port()
+    env = {**os.environ, **{f"HRI_{k.upper()}_TOKEN": v for k, v in TOKENS.items()}}
+    server = subprocess.Popen(
+        [
+            *(sys.executable, "-m", "server.cli", "serve", "--http-port", str(http_port)),
+            *("--viser-port", str(viser_port), "--speed", speed, "--mode", "semi_auto"),
+            *("--brain", "frontier", "--scene", "A"),
+        ],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    assert server.stdout is not None
+    for line in server.stdout:
+        if line.startswith("ready"):
+            break
+    threading.Thread(target=server.stdout.read, daemon=True).start()
+    stop = threading.Event()
+    answering = threading.Thread(target=lambda: asyncio.run(operator(http_port, stop)))
+    answering.start()
+    counts = {"bytes": 0, "frames": 0, "map_frames": 0, "map_messages": 0, "tiles": 0}
+    unpack = zstandard.ZstdDecompressor()
+    counting = threading.Event()
+
+    def received(payload: bytes | str) -> None:
+        if not counting.is_set() or isinstance(payload, str):
+            return
+        counts["bytes"] += len(payload)
+        counts["frames"] += 1
+        found, tiles = map_messages(payload, unpack)
+        counts["map_frames"] += found > 0
+        counts["map_messages"] += found
+        counts["tiles"] += tiles
+
+    try:
+        with sync_playwright() as driver:
+            browser = driver.chromium.launch(
+                executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS
+            )
+            page = browser.new_page(viewport={"width": 1440, "height": 900})
+            page.on("websocket", lambda ws: ws.on("framereceived", received))
+            console = (
+                f"http://127.0.0.1:{viser_port}/?websocket=ws://127.0.0.1:{viser_port}/"
+                f"?token={TOKENS['operator']}"
+            )
+            page.goto(console)
+            page.get_by_role("button", name="E-STOP", exact=True).wait_for(timeout=30_000)
+            page.wait_for_timeout(2000)
+            page.evaluate(WATCH_IMAGES)
+            status = httpx.get(
+                f"http://127.0.0.1:{http_port}/api/status",
+                headers={"Authorization": f"Bearer {TOKENS['experimenter']}"},
+            ).json()
+            moves_before = status["counts"]["moves"]
+            counting.set()
+            started = time.monotonic()
+            page.wait_for_timeout(seconds * 1000)  # the page's events are handled meanwhile
+            counting.clear()
+            elapsed = time.monotonic() - started
+            changes = page.evaluate("window.__srcChanges")
+            status = httpx.get(
+                f"http://127.0.0.1:{http_port}/api/status",
+                headers={"Authorization": f"Bearer {TOKENS['experimenter']}"},
+            ).json()
+            browser.close()
+    finally:
+        stop.set()
+        answering.join(10)
+        server.terminate()
+        server.wait(20)
+    moves = max(0, status["counts"]["moves"] - moves_before)
+    return {
+        "seconds": elapsed,
+        "image_labels": changes,
+        "front_camera_fps": _rate(changes, "Front camera", elapsed),
+        "rear_camera_fps": _rate(changes, "Rear camera", elapsed),
+        "thermal_fps": _rate(changes, "Thermal", elapsed),
+        "depth_fps": _rate(changes, "Depth", elapsed),
+        "map_updates_per_s": counts["map_frames"] / elapsed,
+        "tile_updates_per_s": counts["tiles"] / elapsed,
+        "bytes_per_s": counts["bytes"] / elapsed,
+        "ws_frames_per_s": counts["frames"] / elapsed,
+        "robot_moves_per_s": moves / elapsed,
+    }
+
+
+def _rate(changes: dict[str, int], label: str, seconds: float) -> float:
+    return sum(n for name, n in changes.items() if name.startswith(label)) / seconds
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=30.0)
+    parser.add_argument("--speed", default="4", help="simulator speed: a factor or max")
+    parser.add_argument("--json", dest="json_path", default=None)
+    args = parser.parse_args()
+    figures = measure(args.seconds, args.speed)
+    figures["speed"] = args.speed
+    baseline = {"robot_moves_per_s": figures["robot_moves_per_s"]}
+    mb = figures["bytes_per_s"] / 1e6
+    rows = [
+        ("front camera", figures["front_camera_fps"], "frames/s", "≥ 10"),
+        ("rear camera", figures["rear_camera_fps"], "frames/s", "≥ 10"),
+        ("thermal", figures["thermal_fps"], "frames/s", "≥ 10"),
+        ("depth", figures["depth_fps"], "frames/s", ""),
+        ("map updates", figures["map_updates_per_s"], "updates/s", "≥ 5"),
+        ("grid tiles re-sent", figures["tile_updates_per_s"], "tiles/s", "changed tiles only"),
+        ("received by the tab", mb, "MB/s", "≤ 2"),
+        ("robot moves (baseline)", figures["robot_moves_per_s"], "moves/s", "what there was"),
+    ]
+    report("ui_rates", rows, figures, baseline, args.json_path)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,224 @@
+"""``ViserConsole``: the operator's 3-D console, one per backend, on its own port.
+
+Started by ``hri-console serve`` beside the FastAPI app (a companion of its lifespan). It
+binds 127.0.0.1 by default, like the backend, and never asks viser for a share link. Three
+parts, three threads of control:
+
+- the *pump*, a task on the runtime's asyncio loop, subscribes to the event bus as a viewer
+  (latest-value-wins) and folds every event into the ``ConsoleMirror``;
+- the *render thread* takes what changed from the mirror at most ``ConsoleRates.video_hz``
+  times a second and shows it in every admitted tab (``ConsoleSession``), each tab its own
+  client-scoped scene and panels;
+- viser's threads run the GUI callbacks, which reach the runtime only through its own
+  commands (``CommandPort``), so the GUI obeys the same control authority, e-stop latch and
+  deadman as the WebSocket clients.
+
+The console decides nothing: it shows and it forwards.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import threading
+import time
+from dataclasses import dataclass
+
+import viser
+
+from hri_web.commands import CommandPort
+from hri_web.mirror import ConsoleMirror
+from hri_web.session import ConsoleSession
+from server.events import (
+    Event,
+    PromptOpened,
+    SessionStarted,
+    Subscription,
+    SubscriptionOverflowError,
+)
+from server.runtime import Runtime
+from server.settings import Tokens
+
+__all__ = ["ConsoleRates", "ViserConsole"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True)
+class ConsoleRates:
+    """How often and how much the console sends each tab."""
+
+    video_hz: float = 15.0
+    """At most this many renders a second: camera, thermal and depth frames, map updates."""
+    points_every_s: float = 2.0
+    """The point cloud is re-sent at most this often (it is the heaviest thing shown)."""
+    jpeg_quality: int = 70
+    panel_width: int = 400
+    sensor_width: int = 340
+
+
+class ViserConsole:
+    """The viser console of ``runtime``, letting in the holders of ``tokens``."""
+
+    def __init__(
+        self,
+        runtime: Runtime,
+        tokens: Tokens,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        rates: ConsoleRates | None = None,
+    ) -> None:
+        self.runtime = runtime
+        self.tokens = tokens
+        self.host = host
+        self.requested_port = port
+        self.rates = rates or ConsoleRates()
+        scene = runtime.scene
+        self.mirror = ConsoleMirror(
+            scene.width, scene.height, scene.cell_m, points_every_s=self.rates.points_every_s
+        )
+        self.sessions: dict[int, ConsoleSession] = {}
+        self._sessions_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._render_thread: threading.Thread | None = None
+        self._pump: asyncio.Task[None] | None = None
+        self._server: viser.ViserServer | None = None
+        self._commands: CommandPort | None = None
+        self.renders = 0
+
+    # -- life ---------------------------------------------------------------------------------
+    @property
+    def server(self) -> viser.ViserServer:
+        """The viser server (after ``start``)."""
+        assert self._server is not None, "the viser console is not started"
+        return self._server
+
+    @property
+    def commands(self) -> CommandPort:
+        """How GUI callbacks reach the runtime (after ``start``)."""
+        assert self._commands is not None, "the viser console is not started"
+        return self._commands
+
+    @property
+    def port(self) -> int:
+        """The port viser serves on (the requested one, or the one the OS gave for 0)."""
+        return self.server.get_port()
+
+    async def start(self) -> None:
+        """Bind viser, start the pump and the render thread (on the runtime's loop)."""
+        loop = asyncio.get_running_loop()
+        self._commands = CommandPort(self.runtime, loop)
+        # The picture and the subscription start together (no await between them), so no
+        # event falls between what the mirror was told and what it hears from now on.
+        self._reset_mirror()
+        self._pump = asyncio.create_task(
+            self._pump_events(self.runtime.subscribe(maxsize=512)), name="viser-console-pump"
+        )
+        server = await asyncio.to_thread(
+            viser.ViserServer,
+            host=self.host,
+            port=self.requested_port,
+            label="USAR HRI console",
+            verbose=False,
+        )
+        self._server = server
+        if self.requested_port and server.get_port() != self.requested_port:
+            server.stop()
+            self._pump.cancel()
+            raise OSError(
+                f"the viser console's port {self.requested_port} on {self.host} is taken; "
+                "free it or pass --viser-port with another one"
+            )
+        server.gui.configure_theme(
+            control_width="large", show_share_button=False, show_logo=False, dark_mode=False
+        )
+        server.gui.set_panel_label("USAR HRI console")
+        server.on_client_connect(self._connected)
+        server.on_client_disconnect(self._disconnected)
+        self.runtime.viser_port = server.get_port()
+        self._render_thread = threading.Thread(
+            target=self._render_loop, name="viser-console-render", daemon=True
+        )
+        self._render_thread.start()
+
+    async def close(self) -> None:
+        """Stop rendering, the pump and viser (sessions end; the runtime hears each)."""
+        self._stop.set()
+        self.mirror.ready.set()
+        if self._pump is not None:
+            self._pump.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._pump
+        if self._render_thread is not None:
+            await asyncio.to_thread(self._render_thread.join, 5.0)
+        if self._server is not None:
+            await asyncio.to_thread(self._server.stop)
+
+    # -- tabs -----------------------------------------------------------------------------------
+    def _connected(self, client: viser.ClientHandle) -> None:
+        session = ConsoleSession(self, client)
+        with self._sessions_lock:
+            self.sessions[client.client_id] = session
+
+    def _disconnected(self, client: viser.ClientHandle) -> None:
+        with self._sessions_lock:
+            session = self.sessions.pop(client.client_id, None)
+        if session is not None:
+            session.leave()
+
+    def admitted(self) -> list[ConsoleSession]:
+        """The tabs that are let in now."""
+        with self._sessions_lock:
+            return [s for s in self.sessions.values() if s.admitted]
+
+    # -- the pump (the runtime's loop) ----------------------------------------------------------
+    def _reset_mirror(self) -> None:
+        runtime = self.runtime
+        scene = runtime.scene
+        self.mirror.reset(scene.width, scene.height, scene.cell_m, runtime.controller.belief.grid)
+        snapshot = runtime.snapshot()
+        self.mirror.apply(Event(runtime.bus.seq, runtime.clock(), snapshot))
+        if runtime.open_prompt is not None:
+            opened = PromptOpened(runtime.open_prompt)
+            self.mirror.apply(Event(runtime.bus.seq, runtime.clock(), opened))
+
+    def _points(self) -> object:
+        return self.runtime.controller.belief.points
+
+    async def _pump_events(self, subscription: Subscription) -> None:
+        try:
+            while not self._stop.is_set():
+                try:
+                    async for event in subscription:
+                        if isinstance(event.body, SessionStarted):
+                            self._reset_mirror()
+                        self.mirror.apply(event, points=self._points)
+                    return  # the bus closed: the runtime is shutting down
+                except SubscriptionOverflowError:
+                    log.warning("the viser console fell behind the bus; a fresh picture")
+                    subscription.close()
+                    subscription = self.runtime.subscribe(maxsize=512)
+                    self._reset_mirror()
+        finally:
+            subscription.close()
+
+    # -- the render thread ----------------------------------------------------------------------
+    def _render_loop(self) -> None:
+        period = 1.0 / self.rates.video_hz
+        while not self._stop.is_set():
+            started = time.monotonic()
+            self.mirror.ready.wait(1.0)
+            if self._stop.is_set():
+                return
+            changes = self.mirror.take()
+            for session in self.admitted():
+                try:
+                    session.render(changes)
+                except Exception:  # one tab's trouble must not blind the others
+                    log.exception("rendering for %s failed", session.label)
+            self.renders += 1
+            left = period - (time.monotonic() - started)
+            if left > 0:
+                self._stop.wait(left)

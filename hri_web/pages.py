@@ -1,0 +1,115 @@
+"""The pages FastAPI serves for the operator: ``/`` (the landing page) and ``/teleop``.
+
+``/`` links to the viser console, the teleop page and the API docs, and says what the
+presented token (``?token=``) allows. ``/teleop`` is a static page (no build step) that
+drives over ``/ws/operator`` with the keyboard and the Gamepad API, with the viser console
+embedded beside it. Both know only what the app holds: its tokens, the runtime's viser
+port and the settings' deadman clocks.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+from importlib import resources
+
+from fastapi import APIRouter, Request
+from fastapi.responses import HTMLResponse, Response
+
+from hri_web.access import console_url
+from server.settings import Settings, Tokens
+
+__all__ = ["ROLE_RIGHTS", "router"]
+
+router = APIRouter(include_in_schema=False)
+
+ROLE_RIGHTS = {
+    "operator": "drive when you hold control, answer prompts, tag victims, set the mode and "
+    "the exploration weights, e-stop and reset it",
+    "experimenter": "everything an operator may, and take control from anyone; switch "
+    "scenes and robots over REST",
+    "observer": "see everything; drive nothing; e-stop (but not reset it)",
+}
+"""What each role's token allows, as the landing page says it."""
+
+_STYLE = """
+body{font-family:system-ui,sans-serif;max-width:760px;margin:2em auto;padding:0 1em;
+color:#1d2329;line-height:1.45}
+h1{font-size:1.6em;margin-bottom:.2em}.role{padding:.6em 1em;border-radius:8px;
+background:#eef4ff;border:1px solid #bcd}.none{background:#fff4e5;border-color:#e8b96a}
+a.big{display:inline-block;margin:.3em .6em .3em 0;padding:.5em .9em;border-radius:6px;
+background:#1f6feb;color:#fff;text-decoration:none}code{background:#f2f2f2;padding:0 .3em}
+"""
+
+
+def _static(name: str) -> str:
+    return (resources.files("hri_web") / "static" / name).read_text(encoding="utf-8")
+
+
+@router.get("/", response_class=HTMLResponse)
+async def landing(request: Request, token: str | None = None) -> HTMLResponse:
+    """The landing page: links, and what the presented token allows."""
+    tokens: Tokens = request.app.state.tokens
+    role = tokens.role_of(token)
+    runtime = getattr(request.app.state, "runtime", None)
+    viser_port = getattr(runtime, "viser_port", None)
+    host = request.url.hostname or "127.0.0.1"
+    if role is not None:
+        assert token is not None
+        quoted = html.escape(token, quote=True)
+        console = console_url(host, viser_port, token) if viser_port else None
+        rights = (
+            f'<p class="role" id="role">Your token is the <b>{role}</b>\'s: you may '
+            f"{ROLE_RIGHTS[role]}.</p>"
+        )
+        teleop = f"/teleop?token={quoted}"
+    else:
+        console = console_url(host, viser_port) if viser_port else None
+        problem = "is not one of this console's" if token else "was not presented"
+        rights = (
+            f'<p class="role none" id="role">A token {problem}: the console and the teleop '
+            "page will ask for one. Add <code>?token=…</code> (printed by "
+            "<code>hri-console serve</code>) or enter it here:</p>"
+            '<form method="get"><input name="token" size="30" placeholder="token" '
+            'aria-label="token"> <button type="submit">Enter</button></form>'
+        )
+        teleop = "/teleop"
+    links = []
+    if console:
+        links.append(
+            f'<a class="big" id="console-link" href="{html.escape(console)}">3-D console</a>'
+        )
+    links.append(f'<a class="big" id="teleop-link" href="{teleop}">Teleop page</a>')
+    links.append('<a class="big" id="docs-link" href="/docs">API docs</a>')
+    body = (
+        f"<!doctype html><html><head><meta charset='utf-8'><title>USAR HRI console</title>"
+        f"<style>{_STYLE}</style></head><body><h1>USAR HRI console</h1>"
+        "<p>An operator console for a semi-autonomous rescue robot: the 3-D map and sensor "
+        "views (viser), a teleop page for keyboard and gamepad, and the REST/WebSocket API.</p>"
+        f"{rights}<p>{''.join(links)}</p>"
+        "<p>The WebSocket protocol: <code>/ws/operator</code>, <code>/ws/observer</code>; "
+        'its schema at <a href="/api/ws-schema">/api/ws-schema</a>.</p></body></html>'
+    )
+    return HTMLResponse(body)
+
+
+@router.get("/teleop", response_class=HTMLResponse)
+async def teleop_page(request: Request) -> HTMLResponse:
+    """The keyboard and gamepad teleop page (its script reads ``?token=``)."""
+    settings: Settings = request.app.state.settings
+    runtime = getattr(request.app.state, "runtime", None)
+    config = {
+        "viserPort": getattr(runtime, "viser_port", None),
+        "deadmanMs": round(settings.deadman_s * 1000),
+        "keepaliveMs": round(settings.keepalive_s * 1000),
+    }
+    page = _static("teleop.html").replace(
+        "/*CONFIG*/", f"window.HRI_CONFIG = {json.dumps(config)};"
+    )
+    return HTMLResponse(page)
+
+
+@router.get("/static/teleop.js")
+async def teleop_script() -> Response:
+    """The teleop page's script."""
+    return Response(_static("teleop.js"), media_type="application/javascript")

@@ -1,0 +1,266 @@
+"""``ConsoleSession``: one browser tab of the viser console.
+
+Until it presents a token the tab sees the token prompt only. Once let in, it is a client
+of the runtime like a WebSocket one (``runtime.connect(..., keepalive=False)``: alive while
+its connection is open), with the rights of its token's role, and gets its own 3-D map and
+panels (every element client-scoped). When the tab goes away the runtime hears it: a step
+it drives stops at once and the control it held is free.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable, Coroutine
+from typing import TYPE_CHECKING, Any, cast
+
+import viser
+
+from hri_web.access import TokenGate, token_of_connection
+from hri_web.mirror import Changes
+from hri_web.panels.control import ControlPanel
+from hri_web.panels.map import MapView, legend_html
+from hri_web.panels.prompts import PromptPanel
+from hri_web.panels.sensors import IrPanel, SensorPanel
+from hri_web.panels.session import SessionPanel, StatusPanel
+from robot_bridge.types import Action
+from server.control import Client, Role
+from server.deliberation.decisions import Mode, PromptResponse
+from server.deliberation.exploration import ExplorationWeights
+from server.events import StateSnapshot
+
+if TYPE_CHECKING:
+    from hri_web.console import ViserConsole
+
+__all__ = ["ConsoleSession"]
+
+log = logging.getLogger(__name__)
+
+
+class _Views:
+    """Everything one admitted tab shows."""
+
+    def __init__(self, session: ConsoleSession, role: Role) -> None:
+        console, client = session.console, session.client
+        runtime = console.runtime
+        gui = client.gui
+        scene = runtime.scene
+        gui.main_panel.dock_right()
+        gui.main_panel.set_width(console.rates.panel_width)
+        self.prompt = PromptPanel(gui, session.answer, may_answer=role.may_drive)
+        gui.add_markdown(f"You are **{session.label}**")
+        with gui.add_folder("Control", order=1):
+            weights = runtime.weights
+            self.control = ControlPanel(
+                gui,
+                session,
+                may_drive=role.may_drive,
+                mode=runtime.mode.value,
+                weights=(weights.w_l, weights.w_p, weights.w_q),
+            )
+        with gui.add_folder("Status", order=2):
+            self.status = StatusPanel(gui)
+        with gui.add_folder("IR proximity", order=3):
+            self.ir = IrPanel(gui)
+        with gui.add_folder("Session", order=4):
+            self.session = SessionPanel(gui)
+        with gui.add_folder("Map legend", order=5):
+            gui.add_html(legend_html())
+        self.sensor_panel = gui.add_panel()
+        with self.sensor_panel.add_tab("Sensors", viser.Icon.CAMERA):
+            self.sensors = SensorPanel(gui, jpeg_quality=console.rates.jpeg_quality)
+        self.sensor_panel.dock_left()
+        self.sensor_panel.set_width(console.rates.sensor_width)
+        self.map = MapView(client.scene, scene.width, scene.height, scene.cell_m)
+        # From the south, high enough that the whole map fits between the side panels.
+        cx, cy = scene.width * scene.cell_m / 2, scene.height * scene.cell_m / 2
+        extent = max(scene.width, scene.height) * scene.cell_m
+        client.camera.position = (cx, cy - 0.8 * extent, 1.45 * extent)
+        client.camera.look_at = (cx, cy, 0.0)
+        self.snapshot: StateSnapshot | None = None
+
+
+class ConsoleSession:
+    """One browser tab (see the module's docstring)."""
+
+    def __init__(self, console: ViserConsole, client: viser.ClientHandle) -> None:
+        self.console = console
+        self.client = client
+        self.role: Role | None = None
+        self.runtime_client: Client | None = None
+        self.views: _Views | None = None
+        self.closed = False
+        self.lock = threading.Lock()
+        self.renders = 0
+        token = token_of_connection(console.server, client)
+        role = console.tokens.role_of(token) if token else None
+        self.gate: TokenGate | None = None
+        if role is not None:
+            self.admit(Role(role))
+        else:
+            self.gate = TokenGate(client, console.tokens, self.admit, wrong=token is not None)
+
+    @property
+    def label(self) -> str:
+        """The runtime's name for this tab (``viser#7 (operator)``), once let in."""
+        return self.runtime_client.label if self.runtime_client else "viser (no token)"
+
+    @property
+    def admitted(self) -> bool:
+        """Whether the tab was let in and shows the console."""
+        return self.views is not None
+
+    def admit(self, role: Role) -> None:
+        """Let the tab in with ``role``: a runtime client, its views, the whole picture."""
+        runtime = self.console.runtime
+
+        async def connect() -> Client:
+            return runtime.connect("viser", role, keepalive=False)
+
+        self.role = role
+        self.runtime_client = self.console.commands.call(connect)
+        with self.lock:
+            if self.closed:
+                return
+            with self.client.atomic():
+                self.views = _Views(self, role)
+                self._render(self.console.mirror.whole(), first=True)
+        log.info("viser tab %s let in", self.label)
+
+    def leave(self) -> None:
+        """The tab went away: the runtime hears it (the robot stops if this tab drove)."""
+        with self.lock:
+            self.closed = True
+            self.views = None
+        client = self.runtime_client
+        if client is not None:
+            runtime = self.console.runtime
+
+            async def disconnect() -> None:
+                await runtime.disconnect(client)
+
+            self.console.commands.submit(disconnect)
+
+    # -- rendering (the console's render thread) ----------------------------------------------
+    def render(self, changes: Changes) -> None:
+        """Show what changed."""
+        with self.lock:
+            if self.views is None or self.closed:
+                return
+            self._render(changes, first=False)
+
+    def _render(self, changes: Changes, *, first: bool) -> None:
+        views = self.views
+        assert views is not None
+        mirror = self.console.mirror
+        if changes.full_map is not None:
+            views.map.apply_grid(changes.full_map)
+        if changes.cells:
+            views.map.apply_cells(changes.cells)
+        if changes.trail is not None:
+            views.map.apply_trail(changes.trail)
+        if changes.points is not None:
+            views.map.apply_points(changes.points)
+        if changes.prompt_closed is not None:
+            prompt_id, response, by = changes.prompt_closed
+            if views.prompt.prompt is not None and views.prompt.prompt.id == prompt_id:
+                views.prompt.closed(prompt_id)
+                views.map.apply_prompt(None)
+                what = f"answered {response} by {by}" if response else "withdrawn"
+                self.notify(f"Prompt {prompt_id} closed", what, "gray")
+        if changes.prompt_opened is not None:
+            views.prompt.open(changes.prompt_opened)
+            views.map.apply_prompt(changes.prompt_opened)
+            if not first:
+                self.notify(
+                    f"Prompt {changes.prompt_opened.id}", changes.prompt_opened.reason, "yellow"
+                )
+        snapshot = changes.snapshot or views.snapshot
+        if changes.snapshot is not None:
+            views.snapshot = changes.snapshot
+            views.map.apply_snapshot(changes.snapshot)
+            you = changes.snapshot.holder == self.label
+            views.control.apply(changes.snapshot, you)
+        if changes.weights is not None:
+            views.control.apply_weights(*changes.weights)
+        frame = changes.frame or mirror.frame
+        if changes.frame is not None:
+            views.sensors.apply_frame(changes.frame)
+            views.ir.apply_frame(changes.frame)
+            views.map.apply_pose(changes.frame.pose)
+        views.status.apply(snapshot, frame, self.label)
+        views.session.apply(snapshot, mirror.session_started, mirror.session_name)
+        for notice in changes.notices:
+            self.notify(notice.title, notice.body, notice.color)
+        self.renders += 1
+
+    def notify(self, title: str, body: str, color: str = "blue") -> None:
+        """A passing message to this tab only."""
+        self.client.add_notification(
+            title,
+            body,
+            color=cast(Any, color),
+            auto_close_seconds=4.0,
+        )
+
+    # -- commands (viser's callback threads) ---------------------------------------------------
+    def _command(self, what: str, make: Callable[[Client], Coroutine[Any, Any, Any]]) -> bool:
+        client = self.runtime_client
+        if client is None:
+            return False
+        return self.console.commands.run(
+            what, lambda: make(client), lambda t, d: self.notify(t, d, "red")
+        )
+
+    def take_control(self) -> bool:
+        """Take driving control."""
+        return self._command("Take control", self.console.runtime.take_control)
+
+    def release_control(self) -> bool:
+        """Let go of driving control (a step under way stops)."""
+        return self._command("Release control", self.console.runtime.release_control)
+
+    def teleop(self, action: str) -> bool:
+        """One step, or stop now."""
+        runtime = self.console.runtime
+        chosen = Action(action)
+        return self._command(f"Teleop {action}", lambda c: runtime.teleop(c, chosen))
+
+    def tag(self) -> bool:
+        """Tag a victim in the cell ahead (when the operator drives)."""
+        return self._command("Tag", self.console.runtime.operator_tag)
+
+    def estop(self) -> bool:
+        """E-stop, latched."""
+        return self._command("E-STOP", self.console.runtime.engage_estop)
+
+    def reset_estop(self) -> bool:
+        """Clear the e-stop latch."""
+        return self._command("Reset e-stop", self.console.runtime.reset_estop)
+
+    def set_mode(self, mode: str) -> bool:
+        """Switch the mode."""
+        runtime = self.console.runtime
+        chosen = Mode(mode)
+        return self._command("Mode", lambda c: runtime.set_mode(c, chosen))
+
+    def set_weights(self, w_l: float, w_p: float, w_q: float) -> bool:
+        """Set the exploration weights."""
+        runtime = self.console.runtime
+        weights = ExplorationWeights(w_l, w_p, w_q)
+        return self._command("Weights", lambda c: runtime.set_weights(c, weights))
+
+    def answer(self, prompt_id: int, response: str) -> bool:
+        """Answer a prompt once. Answering needs driving control, as on the WebSocket: a
+        tab takes it when nobody holds it (``take_control`` takes it in any case)."""
+        runtime = self.console.runtime
+        chosen = PromptResponse(response)
+
+        async def send(client: Client) -> None:
+            holder = runtime.control.holder
+            free = holder is None or chosen is PromptResponse.TAKE_CONTROL
+            if client.role.may_drive and holder is not client and free:
+                await runtime.take_control(client)
+            await runtime.answer(client, prompt_id, chosen)
+
+        return self._command(f"Answer to prompt {prompt_id}", send)

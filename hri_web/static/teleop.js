@@ -1,0 +1,271 @@
+// The teleop page: drives the robot over /ws/operator with the keyboard and the Gamepad API.
+//
+// One step at a time: a held key (or the pad's stick / d-pad while a bumper is held) sends
+// the next step when the state reports the last one carried out. While the page holds
+// control it pings every keepalive period, so the backend's deadman knows the page lives.
+// The gamepad's bumper is its deadman: letting go of it, or the pad going away, sends an
+// explicit stop. A tags (or answers a victim prompt with tag), B rejects, Start e-stops.
+"use strict";
+
+(function () {
+  const config = window.HRI_CONFIG || {};
+  const params = new URLSearchParams(window.location.search);
+  const token = params.get("token");
+  const $ = (id) => document.getElementById(id);
+  const KEYS = {
+    w: "forward", arrowup: "forward", s: "backward", arrowdown: "backward",
+    a: "rotate_left", arrowleft: "rotate_left", d: "rotate_right", arrowright: "rotate_right",
+    " ": "stop",
+  };
+  const PAD = { A: 0, B: 1, LB: 4, RB: 5, START: 9, UP: 12, DOWN: 13, LEFT: 14, RIGHT: 15 };
+
+  const teleop = {
+    ws: null, welcome: null, last: null, prompt: null, you: false, nextId: 1,
+    pending: null, pendingSince: 0, keys: [], sent: { teleop: 0, stop: 0, ping: 0 },
+    pad: { connected: false, deadman: false, action: null, buttons: {} }, errors: [],
+  };
+  window.teleop = teleop; // for the operator's curiosity and the browser tests
+
+  function log(text) {
+    const line = document.createElement("div");
+    line.textContent = new Date().toLocaleTimeString() + " " + text;
+    $("log").prepend(line);
+    while ($("log").childElementCount > 40) $("log").lastChild.remove();
+  }
+
+  if (!token) {
+    $("token-form").style.display = "block";
+    $("controls").style.display = "none";
+    $("token-form").addEventListener("submit", (event) => {
+      event.preventDefault();
+      const value = $("token-input").value.trim();
+      if (value) window.location.search = "?token=" + encodeURIComponent(value);
+    });
+    return;
+  }
+
+  if (config.viserPort) {
+    const host = window.location.hostname;
+    const port = config.viserPort;
+    $("console").src = `http://${host}:${port}/?websocket=ws://${host}:${port}/?token=` +
+      encodeURIComponent(token);
+  }
+
+  function send(message) {
+    const ws = teleop.ws;
+    if (!ws || ws.readyState !== WebSocket.OPEN) return null;
+    message.id = teleop.nextId++;
+    ws.send(JSON.stringify(message));
+    return message.id;
+  }
+
+  function drive(action) {
+    if (action === "stop") {
+      teleop.pending = null;
+      if (send({ type: "teleop", action: "stop" }) !== null) teleop.sent.stop++;
+      return;
+    }
+    if (!teleop.you) return;
+    if (teleop.pending !== null && Date.now() - teleop.pendingSince < 3000) return;
+    teleop.pending = send({ type: "teleop", action });
+    teleop.pendingSince = Date.now();
+    if (teleop.pending !== null) teleop.sent.teleop++;
+  }
+
+  function answer(response) {
+    const prompt = teleop.prompt;
+    if (!prompt) return false;
+    if (!prompt.options.includes(response)) return false;
+    send({ type: "prompt_response", prompt_id: prompt.prompt_id, response });
+    return true;
+  }
+
+  function renderStatus() {
+    const s = teleop.last;
+    if (!s) return;
+    const pose = s.pose ? `(${s.pose.x}, ${s.pose.y}) facing ${s.pose.heading}` : "unknown";
+    const holder = s.control.holder ? s.control.holder + (s.control.you ? " — you" : "") : "nobody";
+    $("status").innerHTML =
+      `Mode <b>${s.mode}</b> · control: <b>${holder}</b><br>` +
+      `Pose ${pose} · ${s.moving ? "<b>moving</b>" : "stopped"}<br>` +
+      `E-stop: ${s.estop ? "<b style='color:#d1242f'>LATCHED</b>" : "clear"} · ` +
+      `coverage ${(s.coverage * 100).toFixed(1)} % · victims ${s.victims.length}`;
+    $("status").dataset.pose = s.pose ? `${s.pose.x},${s.pose.y},${s.pose.heading}` : "";
+    $("take").disabled = s.control.you;
+    $("release").disabled = !s.control.you;
+  }
+
+  function renderPrompt() {
+    const box = $("prompt");
+    const prompt = teleop.prompt;
+    if (!prompt) {
+      box.style.display = "none";
+      box.innerHTML = "";
+      return;
+    }
+    box.style.display = "block";
+    const p = prompt.p === null ? "" : ` · p = ${prompt.p.toFixed(2)}`;
+    const cell = prompt.cell ? ` · cell (${prompt.cell[0]}, ${prompt.cell[1]})` : "";
+    box.innerHTML = `<b>Prompt ${prompt.prompt_id}: ${prompt.kind}</b>${p}${cell}<br>` +
+      `${prompt.reason}<div class="row"></div>`;
+    const row = box.querySelector(".row");
+    for (const option of prompt.options) {
+      const button = document.createElement("button");
+      button.textContent = option;
+      button.addEventListener("click", () => answer(option));
+      row.appendChild(button);
+    }
+  }
+
+  function handle(message) {
+    switch (message.type) {
+      case "welcome":
+        teleop.welcome = message;
+        send({ type: "hello", client: "teleop page", version: "1" });
+        log(`connected as ${message.role}`);
+        break;
+      case "state":
+        teleop.last = message;
+        teleop.you = message.control.you;
+        if (teleop.pending !== null && message.last_command_id !== null &&
+            message.last_command_id >= teleop.pending && !message.moving) {
+          teleop.pending = null;
+        }
+        renderStatus();
+        break;
+      case "prompt":
+        teleop.prompt = message;
+        renderPrompt();
+        log(`prompt ${message.prompt_id}: ${message.kind}`);
+        break;
+      case "prompt_closed":
+        if (teleop.prompt && teleop.prompt.prompt_id === message.prompt_id) {
+          teleop.prompt = null;
+          renderPrompt();
+        }
+        break;
+      case "error":
+        teleop.errors.push(message);
+        if (message.of === "teleop" && message.id === teleop.pending) teleop.pending = null;
+        log(`${message.code}: ${message.detail}`);
+        break;
+      case "event":
+        if (message.kind === "deadman_stop") log(`deadman stop: ${message.data.detail}`);
+        break;
+      default:
+        break;
+    }
+  }
+
+  function connect() {
+    const scheme = window.location.protocol === "https:" ? "wss" : "ws";
+    const ws = new WebSocket(
+      `${scheme}://${window.location.host}/ws/operator?token=${encodeURIComponent(token)}`);
+    teleop.ws = ws;
+    ws.addEventListener("message", (event) => handle(JSON.parse(event.data)));
+    ws.addEventListener("close", () => {
+      teleop.you = false;
+      $("status").textContent = "disconnected; reconnecting …";
+      setTimeout(connect, 1000);
+    });
+  }
+
+  // -- buttons and keyboard -------------------------------------------------------------------
+  $("take").addEventListener("click", () => send({ type: "take_control" }));
+  $("release").addEventListener("click", () => send({ type: "release_control" }));
+  $("tag").addEventListener("click", () => answer("tag") || send({ type: "tag" }));
+  $("estop").addEventListener("click", () => send({ type: "estop" }));
+  $("reset").addEventListener("click", () => send({ type: "reset_estop" }));
+  for (const button of document.querySelectorAll(".drive button")) {
+    button.addEventListener("click", () => drive(button.dataset.action));
+  }
+
+  window.addEventListener("keydown", (event) => {
+    if (event.target instanceof HTMLInputElement) return;
+    const action = KEYS[event.key.toLowerCase()];
+    if (!action) return;
+    event.preventDefault();
+    if (event.repeat) return;
+    if (action === "stop") {
+      drive("stop");
+      return;
+    }
+    teleop.keys = teleop.keys.filter((k) => k !== action).concat([action]);
+    drive(action);
+  });
+  window.addEventListener("keyup", (event) => {
+    const action = KEYS[event.key.toLowerCase()];
+    if (action) teleop.keys = teleop.keys.filter((k) => k !== action);
+  });
+  window.addEventListener("blur", () => { teleop.keys = []; });
+
+  // -- the gamepad ----------------------------------------------------------------------------
+  function pressed(pad, index) {
+    const button = pad.buttons[index];
+    return Boolean(button && (button.pressed || button.value > 0.5));
+  }
+
+  function padAction(pad) {
+    if (pressed(pad, PAD.UP)) return "forward";
+    if (pressed(pad, PAD.DOWN)) return "backward";
+    if (pressed(pad, PAD.LEFT)) return "rotate_left";
+    if (pressed(pad, PAD.RIGHT)) return "rotate_right";
+    const x = pad.axes[0] || 0;
+    const y = pad.axes[1] || 0;
+    if (Math.max(Math.abs(x), Math.abs(y)) < 0.5) return null;
+    if (Math.abs(y) >= Math.abs(x)) return y < 0 ? "forward" : "backward";
+    return x < 0 ? "rotate_left" : "rotate_right";
+  }
+
+  function padLost(why) {
+    const had = teleop.pad;
+    if (had.connected && had.deadman) drive("stop");
+    teleop.pad = { connected: false, deadman: false, action: null, buttons: {} };
+    $("pad").textContent = `No gamepad (${why}).`;
+    $("pad").classList.remove("held");
+    if (had.connected) log(`gamepad ${why}: stop`);
+  }
+
+  function pollPad() {
+    const pads = navigator.getGamepads ? Array.from(navigator.getGamepads()) : [];
+    const pad = pads.find((p) => p && p.connected);
+    if (!pad) {
+      if (teleop.pad.connected) padLost("disconnected");
+      return;
+    }
+    const state = teleop.pad;
+    state.connected = true;
+    const deadman = pressed(pad, PAD.LB) || pressed(pad, PAD.RB);
+    if (state.deadman && !deadman) {
+      drive("stop");
+      log("deadman released: stop");
+    }
+    state.deadman = deadman;
+    state.action = deadman ? padAction(pad) : null;
+    for (const [name, index] of [["A", PAD.A], ["B", PAD.B], ["START", PAD.START]]) {
+      const now = pressed(pad, index);
+      if (now && !state.buttons[name]) {
+        if (name === "A" && !answer("tag")) send({ type: "tag" });
+        if (name === "B") answer("reject");
+        if (name === "START") send({ type: "estop" });
+      }
+      state.buttons[name] = now;
+    }
+    $("pad").textContent = `${pad.id}: ` +
+      (deadman ? `deadman held${state.action ? " · " + state.action : ""}` : "hold a bumper to drive");
+    $("pad").classList.toggle("held", deadman);
+  }
+  window.addEventListener("gamepaddisconnected", () => padLost("disconnected"));
+
+  // -- the clock --------------------------------------------------------------------------------
+  setInterval(() => {
+    pollPad();
+    const held = teleop.pad.action || teleop.keys[teleop.keys.length - 1];
+    if (held && teleop.pending === null) drive(held);
+  }, 50);
+  setInterval(() => {
+    if (teleop.you && send({ type: "ping" }) !== null) teleop.sent.ping++;
+  }, Math.max(50, Math.round((config.keepaliveMs || 200) * 0.6)));
+
+  connect();
+})();

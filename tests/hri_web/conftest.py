@@ -1,0 +1,200 @@
+"""Browser tests of the operator's console: a real ``hri-console serve`` (the simulator) or an
+in-process app on free ports, driven by Debian's headless Chromium through Playwright.
+
+Screenshots of every state go to ``test-artifacts/`` (git-ignored).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+import uvicorn
+from playwright.sync_api import Browser, Page, Playwright, sync_playwright
+
+from hri_web import ViserConsole, console_url, pages
+from server.api.app import create_app
+from server.runtime import Runtime
+from server.settings import Tokens
+from tests.server.console_helpers import EXPERIMENTER, TOKENS, Console, settings
+
+ROOT = Path(__file__).resolve().parents[2]
+ARTIFACTS = ROOT / "test-artifacts"
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking"]
+OPERATOR, OBSERVER = TOKENS["operator_token"], TOKENS["observer_token"]
+
+
+def free_port() -> int:
+    """A TCP port nobody listens on now."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+@dataclass
+class Served:
+    """A console being served: its HTTP and viser ports."""
+
+    http_port: int
+    viser_port: int
+
+    def console(self, token: str | None) -> str:
+        """The viser console's URL, logged in with ``token`` (or not)."""
+        return console_url("127.0.0.1", self.viser_port, token)
+
+    def page(self, path: str) -> str:
+        """A page of the FastAPI app."""
+        return f"http://127.0.0.1:{self.http_port}{path}"
+
+    def status(self) -> dict[str, Any]:
+        """``GET /api/status`` as the experimenter."""
+        reply = httpx.get(
+            self.page("/api/status"),
+            headers={"Authorization": f"Bearer {EXPERIMENTER}"},
+            timeout=10,
+        )
+        reply.raise_for_status()
+        data: dict[str, Any] = reply.json()
+        return data
+
+    def rest(self, method: str, path: str, body: dict[str, Any] | None = None) -> httpx.Response:
+        """A REST call as the experimenter."""
+        return httpx.request(
+            method,
+            self.page(path),
+            json=body,
+            headers={"Authorization": f"Bearer {EXPERIMENTER}"},
+            timeout=10,
+        )
+
+
+def wait_for(what: str, check: Any, timeout: float = 10.0, every: float = 0.1) -> Any:
+    """Poll ``check()`` until it returns something true; fail naming ``what``."""
+    deadline = time.monotonic() + timeout
+    last = None
+    while time.monotonic() < deadline:
+        last = check()
+        if last:
+            return last
+        time.sleep(every)
+    raise AssertionError(f"{what}: not within {timeout} s (last: {last!r})")
+
+
+def shot(page: Page, name: str) -> Path:
+    """Save a screenshot of ``page`` as ``test-artifacts/NAME.png``."""
+    ARTIFACTS.mkdir(exist_ok=True)
+    path = ARTIFACTS / f"{name}.png"
+    page.screenshot(path=str(path))
+    return path
+
+
+# Module scope: Playwright's sync API keeps an event loop on this thread while it runs,
+# which later tests' asyncio.run() must not find.
+@pytest.fixture(scope="module")
+def playwright() -> Iterator[Playwright]:
+    with sync_playwright() as driver:
+        yield driver
+
+
+@pytest.fixture(scope="module")
+def browser(playwright: Playwright) -> Iterator[Browser]:
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"the browser tests need Debian's chromium at {CHROMIUM}: make chromium")
+    launched = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+    yield launched
+    launched.close()
+
+
+@pytest.fixture
+def page(browser: Browser) -> Iterator[Page]:
+    context = browser.new_context(viewport={"width": 1440, "height": 900})
+    opened = context.new_page()
+    yield opened
+    context.close()
+
+
+@pytest.fixture(scope="module")
+def served() -> Iterator[Served]:
+    """``hri-console serve`` in teleop on scene A, a move taking 0.2 s."""
+    http_port, viser_port = free_port(), free_port()
+    env = {**os.environ, **{f"HRI_{k.upper()}": v for k, v in TOKENS.items()}}
+    process = subprocess.Popen(
+        [
+            *(sys.executable, "-m", "server.cli", "serve", "--http-port", str(http_port)),
+            *("--viser-port", str(viser_port), "--scene", "A", "--speed", "5"),
+            *("--mode", "teleop", "--brain", "frontier"),
+        ],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    assert process.stdout is not None
+    lines = []
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        line = process.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if line.startswith("ready"):
+            break
+    assert lines and lines[-1].startswith("ready"), "".join(lines)
+    printed = "".join(lines)
+    assert console_url("127.0.0.1", viser_port, OPERATOR) in printed, printed
+    drain = threading.Thread(target=process.stdout.read, daemon=True)
+    drain.start()
+    try:
+        yield Served(http_port, viser_port)
+    finally:
+        process.terminate()
+        process.wait(20)
+        process.stdout.close()
+
+
+@pytest.fixture
+def in_process_factory() -> Iterator[Any]:
+    """Serve a test ``Console`` (scripted controller) with the viser console, in a thread."""
+    stops: list[Any] = []
+
+    def serve(console: Console) -> Served:
+        http_port, viser_port = free_port(), free_port()
+        app_settings = settings(viser_port=viser_port)
+
+        def viser(runtime: Runtime, tokens: Tokens) -> ViserConsole:
+            return ViserConsole(runtime, tokens, port=viser_port)
+
+        app = create_app(
+            app_settings, lambda: console.runtime, companions=[viser], routers=[pages.router]
+        )
+        config = uvicorn.Config(
+            app, host="127.0.0.1", port=http_port, log_level="warning", lifespan="on"
+        )
+        server = uvicorn.Server(config)
+        thread = threading.Thread(target=lambda: asyncio.run(server.serve()), daemon=True)
+        thread.start()
+        wait_for("the in-process console to start", lambda: server.started, timeout=20)
+
+        def stop() -> None:
+            server.should_exit = True
+            thread.join(20)
+
+        stops.append(stop)
+        return Served(http_port, viser_port)
+
+    yield serve
+    for stop in stops:
+        stop()
