@@ -7,11 +7,12 @@ BIN := $(VENV)/bin
 SCENE ?= A
 PYTEST_ARGS ?=
 
-.PHONY: run test lint format bench chromium clean help
+.PHONY: run demo test lint format bench chromium clean help
 .DEFAULT_GOAL := help
 
 help:
-	@echo "make run    create .venv, install, tour scene $(SCENE) in the simulator (PNGs in demo-output/)"
+	@echo "make run    create .venv, install, start the console on the simulator (scene $(SCENE))"
+	@echo "make demo   tour scene $(SCENE) in the simulator, PNGs of every sensor in demo-output/"
 	@echo "make test   create .venv with the test extra, install chromium if missing (root), run pytest"
 	@echo "make lint   ruff (lint + format check) and mypy"
 	@echo "make bench  run every benchmark; JSON results in bench-results/"
@@ -29,6 +30,9 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	@touch $@ $(VENV)/.installed-run
 
 run: $(VENV)/.installed-run
+	$(BIN)/hri-console serve --scene $(SCENE)
+
+demo: $(VENV)/.installed-run
 	$(BIN)/hri-console sim demo --scene $(SCENE)
 
 # Browser tests drive Debian's chromium; install it when it is missing and we may (root).

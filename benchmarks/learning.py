@@ -19,9 +19,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from _common import report  # noqa: E402
+from _common import report
 
-from server.deliberation.training import (  # noqa: E402
+from server.deliberation.training import (
     TrainingConfig,
     convergence_trial,
     train,

@@ -10,6 +10,7 @@ from rich.console import Console
 from rich.table import Table
 
 from robot_bridge.commands import robot_check, robot_emulator
+from server.deliberation.policy import PolicyError
 from server.errors import ConsoleError
 from server.evaluate_cmd import evaluate
 from server.train_cmd import train_command
@@ -176,6 +177,9 @@ def serve(
     brain: Annotated[
         str | None, typer.Option(help="The controller's chooser: maxq or frontier (maxq).")
     ] = None,
+    policy: Annotated[
+        Path | None, typer.Option(help="A MAXQ policy file (default: the shipped one).")
+    ] = None,
 ) -> None:
     """Run the console: REST + WebSockets (and the viser console's port); Ctrl-C stops it."""
     import pydantic
@@ -198,6 +202,7 @@ def serve(
         "database": database,
         "seed": seed,
         "brain": brain,
+        "policy": policy,
     }
     try:
         settings = Settings(**{k: v for k, v in given.items() if v is not None})
@@ -206,6 +211,15 @@ def serve(
             f"--{str(e['loc'][0]).replace('_', '-')}: {e['msg']}" for e in error.errors()
         )
         raise _fail(ValueError(faults)) from None
+
+    if settings.brain == "maxq":
+        # A missing, corrupt or wrong-version policy is refused before anything starts.
+        from server.policy_files import read_policy, shipped_policy
+
+        try:
+            shipped_policy() if settings.policy is None else read_policy(settings.policy)
+        except PolicyError as error:
+            raise _fail(error) from None
 
     def viser_console(runtime: Any, tokens: Any) -> ViserConsole:
         return ViserConsole(runtime, tokens, host=settings.host, port=settings.viser_port)
@@ -219,7 +233,7 @@ def serve(
             routers=[pages.router],
             viser_urls=console_urls,
         )
-    except (ConsoleError, OSError) as error:
+    except (ConsoleError, OSError, PolicyError) as error:
         raise _fail(error) from None
 
 

@@ -31,12 +31,21 @@ def _controller_factory(settings: Settings) -> Any:
     from server.deliberation.controller import Controller
     from server.deliberation.exploration import ExplorationWeights
 
+    from server.policy_files import read_policy, shipped_policy
+
+    policy = None
+    if settings.brain == "maxq":
+        # Read once, up front: a missing or corrupt policy is refused before anything runs.
+        policy = shipped_policy() if settings.policy is None else read_policy(settings.policy)
+
     def make(scene: Scene, mode: Mode, weights: ExplorationWeights) -> DeliberationController:
         brain = None
         if settings.brain == "frontier":
             from server.deliberation.baselines.nearest_frontier import FrontierBrain
 
             brain = FrontierBrain()
+        elif policy is not None:
+            brain = policy.brain("maxq", seed=settings.seed)
         return Controller(
             scene.width,
             scene.height,

@@ -49,6 +49,8 @@ class Settings(BaseSettings):
     brain: Literal["maxq", "frontier"] = "maxq"
     """Who chooses in the controller: the MAXQ agent (the paper's), or the nearest-frontier
     baseline (no learning; what studies compare against)."""
+    policy: Path | None = None
+    """The MAXQ policy file (``hri-console train --out``); ``None``: the one shipped."""
     database: Path = Path("data/console.sqlite")
     """Where the study recorder writes (the recorder is built by the study package)."""
 

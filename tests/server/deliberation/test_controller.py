@@ -163,7 +163,7 @@ def test_stuck_robot_asks_for_takeover_and_gets_control_back() -> None:
 def test_prompt_answers_are_checked_and_accepted_once() -> None:
     scene = small_scene(STUCK)
     controller = frontier_controller(scene)
-    world, sensors = start(controller, scene)
+    start(controller, scene)
     prompt = None
     while prompt is None:
         decision = controller.decide()

@@ -48,7 +48,7 @@ def test_missing_corrupt_and_wrong_version_policies_are_refused(tmp_path: Path) 
     good = Policy({"maxq": MaxQTables()}).to_bytes()
     truncated = tmp_path / "cut.npz"
     truncated.write_bytes(good[: len(good) // 2])
-    with pytest.raises(PolicyError, match="cut.npz"):
+    with pytest.raises(PolicyError, match=r"cut\.npz"):
         read_policy(truncated)
     buffer = io.BytesIO()
     np.savez(buffer, format=np.array("usar-hri-policy"), version=np.array(99))
@@ -62,7 +62,7 @@ def test_missing_corrupt_and_wrong_version_policies_are_refused(tmp_path: Path) 
     np.savez(buffer, format=np.array("usar-hri-policy"), version=np.array(1), **arrays)
     shape = tmp_path / "shape.npz"
     shape.write_bytes(buffer.getvalue())
-    with pytest.raises(PolicyError, match="V.forward.*shape"):
+    with pytest.raises(PolicyError, match=r"V\.forward.*shape"):
         read_policy(shape)
 
 
