@@ -30,7 +30,6 @@ __all__ = ["build_runtime", "console_urls", "run_server"]
 def _controller_factory(settings: Settings) -> Any:
     from server.deliberation.controller import Controller
     from server.deliberation.exploration import ExplorationWeights
-
     from server.policy_files import read_policy, shipped_policy
 
     policy = None

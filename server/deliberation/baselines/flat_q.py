@@ -101,7 +101,9 @@ def flat_allowed(s: Situation, *, shield: bool) -> tuple[Node, ...]:
     if s.candidate and s.adjacent and s.certainty == 2:
         out.append(Primitive.TAG)
     out.append(Primitive.EXIT)
-    if s.can_ask and (not s.candidate or (s.adjacent and s.certainty == 1)):
+    if s.can_ask and (
+        (not s.candidate and s.ambiguous) or (s.candidate and s.adjacent and s.certainty == 1)
+    ):
         out.append(Task.HUMAN_ROOT)
     return tuple(out)
 

@@ -71,8 +71,9 @@ def allowed_children(
     """The children the rules allow ``task`` to pick now, in ``CHILDREN`` order.
 
     Rules, not learned: Tag only next to a candidate whose best-view ``p`` is above the tag
-    threshold; asking about a victim only next to one in the uncertain band; asking only
-    where an operator is (semi_auto); when stuck in semi_auto, Navigate hands over (the
+    threshold; asking about a victim only next to one in the uncertain band; asking for a
+    direction only when the two best regions are a toss-up; asking only where an operator
+    is (semi_auto); when stuck in semi_auto, Navigate hands over (the
     issue's stuck detection). ``shield`` (deployment) keeps forward and backward to cells
     the map knows to be passable; training leaves them open so collisions teach.
     """
@@ -81,13 +82,15 @@ def allowed_children(
         # A subtask cannot start in one of its terminal states (Dietterich 2000): Explore
         # ends when a candidate appears, Identify when none is left.
         out.append(Task.IDENTIFY if s.candidate else Task.EXPLORE)
-        if s.can_ask:
+        if s.can_ask and (s.ambiguous or (s.candidate and s.adjacent and s.certainty == 1)):
             out.append(Task.HUMAN_ROOT)
     elif task is Task.EXPLORE:
         out.append(Primitive.EXIT)
         if s.explore_moves and not s.candidate:
             out.append(Task.NAVIGATE)
-        if s.can_ask and s.interest_left and not s.candidate:
+        # The robot asks for a direction only when its own choice is a toss-up (the two
+        # best regions within `ambiguity` of each other); whether it pays to ask is learned.
+        if s.can_ask and s.interest_left and s.ambiguous and not s.candidate:
             out.append(Task.HUMAN_EXPLORE)
     elif task is Task.IDENTIFY:
         if s.adjacent and s.certainty == 2:
