@@ -136,3 +136,14 @@ def test_train_command_refuses_bad_input(tmp_path: Path) -> None:
     assert result.exit_code == 2 and "maxq and/or flat" in result.output
     result = runner.invoke(app, ["train", "--out", str(tmp_path / "missing" / "p.npz")])
     assert result.exit_code == 2 and "missing" in result.output
+
+
+def test_the_shipped_policy_loads_and_drives() -> None:
+    from server.policy_files import shipped_policy
+
+    policy = shipped_policy()
+    tables = policy.maxq_tables()
+    assert tables.stored_values <= 4288
+    assert any(np.any(t != 0) for t in tables.arrays().values()), "a trained policy"
+    assert policy.meta.get("trials", 0) >= 1
+    Controller(20, 20, cell_m=0.9165, policy=policy)
