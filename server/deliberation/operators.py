@@ -47,6 +47,7 @@ class SimulatedOperator:
         self.scene = scene
         self.answers = 0
         self.moves = 0
+        self._reached: Cell | None = None
 
     def answer(self, prompt: Prompt, belief: BeliefMap, pose: Pose) -> PromptResponse:
         """The answer a careful operator would give."""
@@ -77,9 +78,11 @@ class SimulatedOperator:
         can see it may not enter; straight ahead or a right turn when the map offers no way."""
         self.moves += 1
         planned: Action | None = None
-        if goal is not None and belief.in_bounds(*goal):
+        if goal is not None and goal != self._reached and belief.in_bounds(*goal):
             plan = plan_to(belief.grid, pose, enter=[goal], face=[goal])
             planned = None if plan is None else plan.action
+            if planned is None:
+                self._reached = goal  # there (or no way there): now just get moving
         if planned in (Action.FORWARD, Action.BACKWARD):
             x, y = pose.ahead(1 if planned is Action.FORWARD else -1)
             if self.scene.kind(x, y).passable:

@@ -257,3 +257,35 @@ def test_exit_decision_ends_the_run() -> None:
         controller.observe(frame_of(sensors, world, 1.0))
     assert controller.done and controller.decide() is None
     assert np.all(controller.belief.visits[1, 1:7] > 0)
+
+
+POCKET = """\
+# scene: pocket
+# start: 1 1 E
+#####
+#..##
+##.##
+#####
+"""
+
+
+def test_the_simulated_operator_gets_moving_once_its_goal_is_faced() -> None:
+    """Facing a rubble goal with rubble behind, the operator must turn to open floor and go
+    (it used to turn back and forth between facing the goal and the next heading)."""
+    from server.deliberation.operators import SimulatedOperator
+
+    scene = small_scene(POCKET)
+    controller = frontier_controller(scene)
+    start(controller, scene)
+    operator = SimulatedOperator(scene)
+    pose = Pose(1, 1, Heading.N)  # rubble ahead (the goal) and behind; open floor east
+    actions = []
+    for _ in range(4):
+        action = operator.drive(controller.belief, pose, (1, 0))
+        actions.append(action)
+        if action in (Action.FORWARD, Action.BACKWARD):
+            break
+        pose = pose.turned(
+            pose.heading.right() if action is Action.ROTATE_RIGHT else pose.heading.left()
+        )
+    assert actions[-1] in (Action.FORWARD, Action.BACKWARD), actions
