@@ -28,7 +28,7 @@ __all__ = ["build_runtime", "console_urls", "run_server"]
 
 
 def _controller_factory(settings: Settings) -> Any:
-    from server.deliberation.controller import Controller
+    from server.deliberation.controller import Brain, Controller
     from server.deliberation.exploration import ExplorationWeights
     from server.policy_files import read_policy, shipped_policy
 
@@ -38,7 +38,7 @@ def _controller_factory(settings: Settings) -> Any:
         policy = shipped_policy() if settings.policy is None else read_policy(settings.policy)
 
     def make(scene: Scene, mode: Mode, weights: ExplorationWeights) -> DeliberationController:
-        brain = None
+        brain: Brain | None = None
         if settings.brain == "frontier":
             from server.deliberation.baselines.nearest_frontier import FrontierBrain
 
