@@ -37,7 +37,7 @@ def served() -> Iterator[tuple[int, subprocess.Popen[str]]]:
         [
             *(sys.executable, "-m", "server.cli", "serve", "--http-port", str(port)),
             *("--viser-port", str(viser), "--scene", "A", "--speed", "max"),
-            *("--mode", "teleop", "--brain", "frontier"),
+            *("--mode", "teleop", "--brain", "maxq"),
         ],
         cwd=ROOT,
         env=env,
@@ -121,7 +121,7 @@ def test_serve_drives_switches_modes_and_explores_scene_a_answering_prompts(
             await ws.request({"type": "set_mode", "mode": "semi_auto"})
             await ws.expect("state", lambda m: m["mode"] == "semi_auto")
             answers: list[str] = []
-            deadline = time.monotonic() + 45
+            deadline = time.monotonic() + 90
             state = teleop_state
             while time.monotonic() < deadline:
                 prompt = next((m for m in ws._unread if m["type"] == "prompt"), None)
@@ -131,7 +131,7 @@ def test_serve_drives_switches_modes_and_explores_scene_a_answering_prompts(
                     continue
                 ws._unread[:] = [m for m in ws._unread if m["type"] != "state"]
                 state = await ws.expect("state")
-                if state["done"] or state["coverage"] >= 0.5:
+                if state["done"]:
                     break
             ws.drain()
             return {"answers": answers, "state": state, "teleop": teleop_state}
@@ -139,7 +139,8 @@ def test_serve_drives_switches_modes_and_explores_scene_a_answering_prompts(
     result = asyncio.run(main())
     state, teleop = result["state"], result["teleop"]
     assert state["counts"]["moves"] > teleop["counts"]["moves"] + 20  # the controller drove
-    assert state["coverage"] >= 0.5 or state["done"], state
+    # The MAXQ controller (the shipped policy) explored all of scene A and left it.
+    assert state["done"] and state["coverage"] == 1.0, state
     assert state["coverage"] > teleop["coverage"]
     with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10) as rest:
         status = rest.get("/api/status", headers={"Authorization": f"Bearer {EXPERIMENTER}"})
