@@ -11,7 +11,7 @@ import enum
 
 import numpy as np
 
-__all__ = ["CELLS_OF_INTEREST", "PASSABLE", "CellBelief"]
+__all__ = ["CELLS_OF_INTEREST", "PASSABLE", "CellBelief", "check_grid"]
 
 
 class CellBelief(enum.IntEnum):
@@ -60,3 +60,25 @@ PASSABLE[
     ]
 ] = True
 """Lookup by ``CellBelief`` value: may the robot drive into a cell of this category?"""
+
+
+def check_grid(grid: np.ndarray) -> None:
+    """Refuse anything but a non-empty 2-D integer grid of ``CellBelief`` values, naming the
+    first bad cell."""
+    if not isinstance(grid, np.ndarray) or grid.ndim != 2 or grid.size == 0:
+        raise ValueError(
+            f"the belief grid must be a non-empty 2-D numpy array grid[y, x], got "
+            f"{type(grid).__name__} of shape {getattr(grid, 'shape', None)}"
+        )
+    if grid.dtype.kind not in "iu":
+        raise ValueError(
+            f"the belief grid must hold integer CellBelief values, got dtype {grid.dtype}"
+        )
+    low, high = int(grid.min()), int(grid.max())
+    if low < 0 or high >= len(CellBelief):
+        bad = low if low < 0 else high
+        y, x = np.argwhere(grid == bad)[0]
+        raise ValueError(
+            f"the belief grid holds {bad} at x={x}, y={y}, which is no CellBelief value "
+            f"(0..{len(CellBelief) - 1})"
+        )

@@ -22,14 +22,13 @@ primitive.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any, Literal, Protocol
 
 import numpy as np
 
 from robot_bridge.types import Action, MoveResult, SensorFrame
 from server.deliberation.belief import BeliefMap
-from server.deliberation.cells import CELLS_OF_INTEREST, PASSABLE, CellBelief
+from server.deliberation.cells import CELLS_OF_INTEREST, PASSABLE
 from server.deliberation.decisions import (
     ActionDecision,
     Decision,
@@ -105,17 +104,6 @@ class Judge(Protocol):
     def exit_outcome(self, belief: BeliefMap, tagged: list[Tag]) -> tuple[bool, bool]:
         """(fully explored, every victim found)."""
         ...
-
-
-@dataclass(frozen=True, slots=True)
-class ControllerStats:
-    """Counts of one run."""
-
-    decisions: int
-    moves: int
-    hc_requests: int
-    operator_moves: int
-    tags: int
 
 
 class Controller:
@@ -213,7 +201,6 @@ class Controller:
         self.hc_requests = 0
         self.done = False
         self.exit_reason = ""
-        self.shield_interventions = 0
         self.total_reward = 0.0
         self.moves = 0
         self.operator_moves = 0
@@ -230,7 +217,6 @@ class Controller:
         self._prompt_ids = 0
         self._operator_driving = False
         self._pending: tuple[Action, NavState, Pose] | None = None
-        self._leaf: Node | None = None
         self._candidate: Candidate | None = None
         self._demo: tuple[Primitive, NavState, float] | None = None
         self._avoided: set[tuple[int, int, Heading]] = set()
@@ -276,8 +262,8 @@ class Controller:
         if not isinstance(mode, Mode):
             raise ValueError(f"mode = {mode!r}: expected one of {[m.value for m in Mode]}")
         self._mode = mode
-        if mode is not Mode.SEMI_AUTO and self._prompt is not None:
-            self._withdraw_prompt()
+        if mode is not Mode.SEMI_AUTO:
+            self._prompt = None
         if mode is Mode.AUTONOMOUS:
             self._operator_driving = False
 
@@ -300,7 +286,7 @@ class Controller:
         self.pose = frame.pose
         self.frame = frame
         heat = estimate_victim(frame.thermal_k, params=self.victim_params)
-        self.tracker.observe_frame(self.belief, frame.pose, heat, frame.thermal_k)
+        self.tracker.observe(self.belief, frame.pose, heat, frame.thermal_k)
         if self._demo is not None:
             primitive, before, reward = self._demo
             self._demo = None
@@ -323,7 +309,6 @@ class Controller:
         for _ in range(100):
             situation = self._situation()
             node = self.brain.choose(situation, shield=self.shield)
-            self._leaf = node
             decision = self._enact(node, situation)
             if decision is not None:
                 return decision
@@ -581,9 +566,6 @@ class Controller:
         self._emit("tag", {"cell": cell, "p": 1.0, "by_operator": True})
         return tag
 
-    def _withdraw_prompt(self) -> None:
-        self._prompt = None
-
     def _emit(self, kind: str, details: dict[str, Any]) -> None:
         if self.on_event is not None:
             self.on_event(kind, details)
@@ -727,19 +709,3 @@ class Controller:
             can_ask=self._mode is Mode.SEMI_AUTO and not self._asked,
             stuck=stuck,
         )
-
-    def stats(self) -> ControllerStats:
-        """Counts of this run."""
-        return ControllerStats(
-            decisions=self.moves + self.hc_requests + len(self.tagged),
-            moves=self.moves,
-            hc_requests=self.hc_requests,
-            operator_moves=self.operator_moves,
-            tags=len(self.tagged),
-        )
-
-
-def victim_cells(belief: BeliefMap) -> list[Cell]:
-    """The cells the belief holds as victims."""
-    ys, xs = np.nonzero(belief.grid == CellBelief.VICTIM)
-    return [(int(x), int(y)) for x, y in zip(xs, ys, strict=True)]

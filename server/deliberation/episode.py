@@ -50,7 +50,6 @@ class EpisodeResult:
     exited: bool
     fell: bool
     reward: float
-    shield_interventions: int = 0
     tags: list[tuple[int, int]] = field(default_factory=list)
 
     @property
@@ -98,7 +97,6 @@ def run_episode(
     world = World(scene, start, seed=seed, **kwargs)
     sensors = Sensors(scene, seed=seed, noise=sensor_noise)
     operator = operator or SimulatedOperator(scene)
-    brain_reward = 0.0
     clock = 0.0
     controller.observe(frame_of(sensors, world, clock, points=points))
     exited = False
@@ -143,7 +141,6 @@ def run_episode(
         if idle > 1000:
             raise RuntimeError("the controller tagged 1000 times without moving")
     controller.end()
-    brain_reward = controller.total_reward
     coverage = measure_coverage(
         scene, visited=world.visited, classified=controller.belief.classified
     )
@@ -162,7 +159,6 @@ def run_episode(
         operator_moves=controller.operator_moves,
         exited=exited,
         fell=world.fallen,
-        reward=brain_reward,
-        shield_interventions=controller.shield_interventions,
+        reward=controller.total_reward,
         tags=tags,
     )

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from server.deliberation.cells import CELLS_OF_INTEREST, CellBelief
+from server.deliberation.cells import CELLS_OF_INTEREST, CellBelief, check_grid
 from sim.geometry import Heading
 
 __all__ = [
@@ -205,26 +205,6 @@ WEIGHTING_CASES: Mapping[str, ExplorationWeights] = types.MappingProxyType(
 one of w_l ("terrain"), w_p ("neighbours"), w_q ("travel")."""
 
 
-def _check_grid(grid: np.ndarray) -> None:
-    if not isinstance(grid, np.ndarray) or grid.ndim != 2 or grid.size == 0:
-        raise ValueError(
-            f"the belief grid must be a non-empty 2-D numpy array grid[y, x], got "
-            f"{type(grid).__name__} of shape {getattr(grid, 'shape', None)}"
-        )
-    if grid.dtype.kind not in "iu":
-        raise ValueError(
-            f"the belief grid must hold integer CellBelief values, got dtype {grid.dtype}"
-        )
-    low, high = int(grid.min()), int(grid.max())
-    if low < 0 or high >= len(CellBelief):
-        bad = low if low < 0 else high
-        y, x = np.argwhere(grid == bad)[0]
-        raise ValueError(
-            f"the belief grid holds {bad} at x={x}, y={y}, which is no CellBelief value "
-            f"(0..{len(CellBelief) - 1})"
-        )
-
-
 def _check_cell(shape: tuple[int, ...], x: int, y: int) -> None:
     if len(shape) != 2 or shape[0] < 1 or shape[1] < 1:
         raise ValueError(f"grid shape {shape} must be (rows, columns), both at least 1")
@@ -274,7 +254,7 @@ def terrain_coefficient(
 ) -> np.ndarray:
     """ω of eq. (8) for every cell: w_l·l1 open unvisited, w_l·l2 unvisited climbable,
     w_l·l3 unknown obstacle, 1 elsewhere."""
-    _check_grid(grid)
+    check_grid(grid)
     return _terrain(grid, weights, coefficients)
 
 
@@ -299,7 +279,7 @@ def neighbours_coefficient(
     """λ of eq. (9) for every cell: w_p·Σ_k v_k over its 8 neighbours, or 1 when the sum is
     0. v_k is p1 unknown, p2 open unvisited, p3 unvisited climbable, p4 unknown obstacle,
     0 otherwise; a neighbour beyond the grid is a wall and counts 0."""
-    _check_grid(grid)
+    check_grid(grid)
     return _neighbours(grid, weights, coefficients)
 
 
@@ -426,7 +406,7 @@ def region_utilities(
     is one of them, else the first in N, E, S, W order. D_E is ``None`` when no region holds
     a cell of interest.
     """
-    _check_grid(grid)
+    check_grid(grid)
     shape = (int(grid.shape[0]), int(grid.shape[1]))
     labels = region_labels(shape, x, y)
     omega = _terrain(grid, weights, coefficients)

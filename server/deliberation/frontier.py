@@ -38,7 +38,7 @@ from scipy.sparse import csr_array
 from scipy.sparse.csgraph import breadth_first_order
 
 from robot_bridge.types import Action
-from server.deliberation.cells import PASSABLE, CellBelief
+from server.deliberation.cells import PASSABLE, CellBelief, check_grid
 from server.deliberation.exploration import ExplorationUtility
 from sim.geometry import Heading, Pose
 
@@ -170,7 +170,7 @@ class _Search:
     """
 
     def __init__(self, grid: np.ndarray, pose: Pose, allow_backward: bool) -> None:
-        _check_grid(grid)
+        check_grid(grid)
         rows, cols = int(grid.shape[0]), int(grid.shape[1])
         if not (0 <= pose.x < cols and 0 <= pose.y < rows):
             raise ValueError(
@@ -324,26 +324,6 @@ class _Search:
         cost = np.full(self.size, np.inf)
         cost[order] = depth
         return np.ascontiguousarray(cost.reshape(self.rows + 2, self.width, 4).transpose(2, 0, 1))
-
-
-def _check_grid(grid: np.ndarray) -> None:
-    if not isinstance(grid, np.ndarray) or grid.ndim != 2 or grid.size == 0:
-        raise ValueError(
-            f"the belief grid must be a non-empty 2-D numpy array grid[y, x], got "
-            f"{type(grid).__name__} of shape {getattr(grid, 'shape', None)}"
-        )
-    if grid.dtype.kind not in "iu":
-        raise ValueError(
-            f"the belief grid must hold integer CellBelief values, got dtype {grid.dtype}"
-        )
-    low, high = int(grid.min()), int(grid.max())
-    if low < 0 or high >= len(CellBelief):
-        bad = low if low < 0 else high
-        y, x = np.argwhere(grid == bad)[0]
-        raise ValueError(
-            f"the belief grid holds {bad} at x={x}, y={y}, which is no CellBelief value "
-            f"(0..{len(CellBelief) - 1})"
-        )
 
 
 def _face_states(search: _Search, cell: Cell) -> Iterable[int]:

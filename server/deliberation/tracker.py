@@ -79,7 +79,6 @@ class VictimTracker:
         self.decided: dict[Cell, str] = {}
         """Cells done with, and how: ``"tagged"``, ``"rejected"`` or ``"dismissed"``."""
         self.last: HeatEstimate | None = None
-        self._thermal: np.ndarray | None = None
 
     def range_cells(self, thermal_k: np.ndarray, heat: HeatEstimate) -> float:
         """How far the heat source is, in cells, from the image row of its lowest point.
@@ -112,14 +111,16 @@ class VictimTracker:
         metres = self.camera_height_m / math.tan(angle) + self.front_offset_m
         return max(1.0, metres / self.cell_m)
 
-    def locate(self, belief: BeliefMap, pose: Pose, heat: HeatEstimate) -> Cell | None:
+    def locate(
+        self, belief: BeliefMap, pose: Pose, heat: HeatEstimate, thermal_k: np.ndarray
+    ) -> Cell | None:
         """The cell the heat comes from: along its bearing, at the range its lowest point
         gives (``range_cells``), the first cell from half a cell before that range on that
         the belief does not know to be passable; ``None`` if none fits within
         ``max_range``."""
         if not heat.human or heat.bearing_rad is None:
             return None
-        distance = 1.0 if self._thermal is None else self.range_cells(self._thermal, heat)
+        distance = self.range_cells(thermal_k, heat)
         if distance > self.max_range + 0.5:
             return None
         # Heading vector in grid terms (x east, y south) turned left by the bearing.
@@ -147,25 +148,18 @@ class VictimTracker:
                 return cell
         return None
 
-    def observe_frame(
+    def observe(
         self, belief: BeliefMap, pose: Pose, heat: HeatEstimate, thermal_k: np.ndarray
     ) -> Candidate | None:
-        """``observe`` with the thermal image the estimate came from (for its range)."""
-        self._thermal = thermal_k
-        try:
-            return self.observe(belief, pose, heat)
-        finally:
-            self._thermal = None
-
-    def observe(self, belief: BeliefMap, pose: Pose, heat: HeatEstimate) -> Candidate | None:
-        """Fold one frame's heat estimate in; returns the candidate it concerns, if any."""
+        """Fold one frame's heat estimate (of ``thermal_k``) in; returns the candidate it
+        concerns, if any."""
         self.last = heat
         ahead = pose.ahead()
         # Candidates the map now knows to be passable were a misplaced guess: drop them.
         for gone in [c for c in self.candidates if PASSABLE[belief.grid[c[1], c[0]]]]:
             del self.candidates[gone]
         facing = self.candidates.get(ahead)
-        cell = self.locate(belief, pose, heat)
+        cell = self.locate(belief, pose, heat, thermal_k)
         if facing is not None and cell != ahead:
             # The best view shows no human heat coming from that cell: nothing there.
             facing.adjacent_p = 0.0

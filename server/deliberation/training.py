@@ -111,12 +111,11 @@ def train(
         raise ValueError(f"learner = {learner!r}: expected 'maxq' or 'flat'")
     records: list[TrialRecord] = []
     for trial in range(config.trials):
-        scene = generate_scene(
-            config.width, config.height, seed=trial_scene_seed(config.seed, trial)
-        )
+        trial_seed = trial_scene_seed(config.seed, trial)
+        scene = generate_scene(config.width, config.height, seed=trial_seed)
         start = trial % len(scene.starts)
         epsilon = agent.epsilon
-        result = run_trial(scene, start, agent, config, seed=trial_scene_seed(config.seed, trial))
+        result = run_trial(scene, start, agent, config, seed=trial_seed)
         record = TrialRecord(
             trial=trial,
             learner=learner,
