@@ -4,8 +4,8 @@ The runtime publishes on its asyncio loop; the viser views render from their own
 The mirror sits between them: ``apply`` (on the loop) folds each event into the picture and
 notes what changed since the views last looked; ``take`` (on the render thread) hands over
 those changes at once, under one lock, so a view never sees half an update. Telemetry is
-latest-value-wins here as on the bus: a frame replaces the last one not yet rendered; map
-cells merge, the newest category of a cell winning.
+latest-value-wins here as on the bus: a sensor frame or a video frame replaces the last one
+not yet rendered; map cells merge, the newest category of a cell winning.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from robot_bridge.types import SensorFrame
+from robot_bridge.types import SensorFrame, VideoFrame
 from server.deliberation.decisions import Prompt
 from server.events import (
     Collision,
@@ -35,6 +35,7 @@ from server.events import (
     SessionStarted,
     StateSnapshot,
     VictimTagged,
+    VideoCaptured,
     WeightsChanged,
 )
 from sim.geometry import Pose
@@ -62,6 +63,7 @@ class Changes:
     """The whole grid ``[y, x]`` of ``CellBelief`` values, after a new session."""
     cells: dict[tuple[int, int], int] = field(default_factory=dict)
     frame: SensorFrame | None = None
+    video: VideoFrame | None = None
     snapshot: StateSnapshot | None = None
     points: np.ndarray | None = None
     trail: tuple[Pose, ...] | None = None
@@ -78,6 +80,7 @@ class Changes:
             self.full_map is None
             and not self.cells
             and self.frame is None
+            and self.video is None
             and self.snapshot is None
             and self.points is None
             and self.trail is None
@@ -112,6 +115,7 @@ class ConsoleMirror:
             self.grid = np.array(grid, dtype=np.uint8)
             self.trail: list[Pose] = []
             self.frame: SensorFrame | None = None
+            self.video: VideoFrame | None = None
             self.snapshot: StateSnapshot | None = None
             self.points = np.zeros((0, 3), dtype=np.float32)
             self.prompt: Prompt | None = None
@@ -136,6 +140,8 @@ class ConsoleMirror:
                     cloud = np.array(points(), dtype=np.float32)
                     if len(cloud) != len(self.points):
                         self.points = pending.points = cloud
+            elif isinstance(body, VideoCaptured):
+                self.video = pending.video = body.video
             elif isinstance(body, MapChanged):
                 for x, y, category in body.cells:
                     if 0 <= x < self.width and 0 <= y < self.height:
@@ -185,6 +191,7 @@ class ConsoleMirror:
             return Changes(
                 full_map=self.grid.copy(),
                 frame=self.frame,
+                video=self.video,
                 snapshot=self.snapshot,
                 points=self.points,
                 trail=tuple(self.trail),

@@ -188,6 +188,8 @@ class ConsoleSession:
             views.sensors.apply_frame(changes.frame)
             views.ir.apply_frame(changes.frame)
             views.map.apply_pose(changes.frame.pose)
+        if changes.video is not None:
+            views.sensors.apply_video(changes.video)
         views.status.apply(snapshot, frame, self.label)
         views.session.apply(snapshot, mirror.session_started, mirror.session_name)
         for notice in changes.notices:

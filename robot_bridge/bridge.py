@@ -16,7 +16,7 @@ from typing import Literal
 
 from robot_bridge.driver import RobotDriver
 from robot_bridge.errors import BridgeError
-from robot_bridge.types import Action, MoveResult, RobotInfo, SensorFrame
+from robot_bridge.types import Action, MoveResult, RobotInfo, SensorFrame, VideoFrame
 
 __all__ = ["Bridge", "BridgeEvent"]
 
@@ -86,6 +86,16 @@ class Bridge:
         """A frame from the active driver."""
         self.heartbeat()
         return await self.driver.sense()
+
+    async def video(self) -> VideoFrame | None:
+        """The active driver's cameras now, rendered or read in a worker thread so the loop
+        stays free; ``None`` when the driver has no video (a serial robot's cameras are
+        separate devices)."""
+        capture = getattr(self.driver, "video_frame", None)
+        if capture is None:
+            return None
+        frame: VideoFrame | None = await asyncio.to_thread(capture)
+        return frame
 
     async def execute(self, action: Action) -> MoveResult:
         """One move on the active driver (counts as being heard)."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import math
 import time
 from typing import Literal
 
@@ -16,7 +17,10 @@ from robot_bridge.types import (
     Odometry,
     RobotInfo,
     SensorFrame,
+    VideoFrame,
 )
+from sim.geometry import Pose
+from sim.scene import CellKind, Scene
 from sim.sensors import Sensors
 from sim.world import Move, Outcome, World
 
@@ -40,8 +44,11 @@ class SimDriver:
     """A simulated robot: ``sim.World`` for motion, ``sim.sensors.Sensors`` for sensing.
 
     ``move_seconds`` is how long a move takes (real time, 1 s by default); ``speed="max"``
-    makes moves instant, for benchmarks and tests. ``cameras`` renders the front and rear
-    colour images into each frame.
+    makes moves instant, for benchmarks and tests. ``cameras`` gives the robot its front and
+    rear colour cameras: ``video_frame`` renders them at video rate, mid-move too, where the
+    robot is seen part of the way through its move (a move into rubble or a wall bumps and
+    comes back). Frames from ``sense`` carry no camera images: they are what the controller
+    decides on, and rendering cameras there would slow every step down.
     """
 
     def __init__(
@@ -64,6 +71,8 @@ class SimDriver:
         self._moving = False
         self._stop = asyncio.Event()
         self._moves = 0
+        self._motion: tuple[Action, float, Pose] | None = None
+        """The move under way: what, when it began (monotonic), from where."""
 
     @property
     def name(self) -> str:
@@ -94,7 +103,7 @@ class SimDriver:
         self._state = LinkState.CLOSED
 
     async def sense(self) -> SensorFrame:
-        """Read every sensor at the robot's pose (cameras if enabled)."""
+        """Read every sensor at the robot's pose (cameras: see ``video_frame``)."""
         self._require()
         pose = self.world.pose
         reading = self.sensors.read(pose)
@@ -107,8 +116,6 @@ class SimDriver:
             thermal_k=reading.thermal_k,
             odometry=Odometry(x_mm, y_mm, cdeg / 100),
             points=reading.points,
-            front_camera=self.sensors.camera(pose) if self.cameras else None,
-            rear_camera=self.sensors.camera(pose, rear=True) if self.cameras else None,
             moving=self._moving,
             estop=self._estop,
         )
@@ -125,6 +132,7 @@ class SimDriver:
             raise RobotBusyError("the simulated robot is already moving; wait for its result")
         self._moving = True
         self._stop.clear()
+        self._motion = (action, time.monotonic(), self.world.pose)
         try:
             if self.move_seconds > 0:
                 try:
@@ -136,6 +144,29 @@ class SimDriver:
             return _OUTCOMES[self.world.step(_MOVES[action]).outcome]
         finally:
             self._moving = False
+            self._motion = None
+
+    def video_frame(self) -> VideoFrame | None:
+        """The front and rear cameras now (``None`` without cameras or before ``connect``).
+
+        Safe to call from a worker thread (the bridge does, to keep the loop free): it reads
+        the pose and the move under way once, and only it renders the cameras.
+        """
+        if not self.cameras or self._state is not LinkState.CONNECTED:
+            return None
+        motion, pose = self._motion, self.world.pose
+        now = time.monotonic()
+        x, y, yaw = float(pose.x), float(pose.y), pose.heading.yaw
+        if motion is not None and self.move_seconds > 0:
+            action, began, pose = motion
+            x, y, yaw = _partway(self.world.scene, pose, action, (now - began) / self.move_seconds)
+        x_m, y_m = self.world.scene.cell_centre(x, y)
+        return VideoFrame(
+            time=now,
+            front=self.sensors.camera_at(x_m, y_m, yaw),
+            rear=self.sensors.camera_at(x_m, y_m, yaw + math.pi),
+            moving=motion is not None,
+        )
 
     async def stop(self) -> None:
         """End a move under way (it returns STOPPED)."""
@@ -155,3 +186,32 @@ class SimDriver:
             raise NotConnectedError(
                 f"the simulator driver is {self._state.value}; call connect() first"
             )
+
+
+_BUMP = 0.3
+"""How far into a blocked cell the video shows the robot going before it comes back."""
+
+
+def _partway(
+    scene: Scene, pose: Pose, action: Action, fraction: float
+) -> tuple[float, float, float]:
+    """Where the robot is seen ``fraction`` (0–1) of the way through ``action`` from ``pose``:
+    grid ``x``, ``y`` (cells, fractional) and yaw. A turn sweeps its 90°; a drive goes to
+    the next cell, or, when that cell is blocked (rubble, a wall, the scene's edge), a
+    ``_BUMP`` of the way in and back. Slips on climbable rubble only show at the move's end.
+    """
+    f = min(max(fraction, 0.0), 1.0)
+    yaw = pose.heading.yaw
+    if action is Action.ROTATE_LEFT:
+        return float(pose.x), float(pose.y), yaw + f * math.pi / 2
+    if action is Action.ROTATE_RIGHT:
+        return float(pose.x), float(pose.y), yaw - f * math.pi / 2
+    sign = 1 if action is Action.FORWARD else -1
+    tx, ty = pose.ahead(sign)
+    kind = scene.kind(tx, ty)
+    reach = (
+        f
+        if (scene.in_bounds(tx, ty) and (kind.passable or kind is CellKind.DROP))
+        else (_BUMP * math.sin(math.pi * f))
+    )
+    return pose.x + reach * (tx - pose.x), pose.y + reach * (ty - pose.y), yaw

@@ -22,6 +22,7 @@ __all__ = [
     "Odometry",
     "RobotInfo",
     "SensorFrame",
+    "VideoFrame",
 ]
 
 
@@ -99,6 +100,23 @@ class SensorFrame:
     battery_mv: int | None = None
     robot_time_ms: int | None = None
     """The robot's own clock, where it reports one (serial STATUS ``t_ms``)."""
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class VideoFrame:
+    """The colour cameras at one instant, at video rate and in the middle of a move too.
+
+    A ``SensorFrame`` is the robot's look after a move, what the controller decides on; the
+    video is what the operator watches while it drives, so it comes from its own stream
+    (``Bridge.video``). ``front`` and ``rear`` are ``(height, width, 3)`` uint8; ``moving``
+    says whether a move was under way when they were taken.
+    """
+
+    time: float
+    """Host monotonic clock (seconds) when the images were taken."""
+    front: np.ndarray
+    rear: np.ndarray | None = None
+    moving: bool = False
 
 
 @dataclass(frozen=True, slots=True)

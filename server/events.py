@@ -6,9 +6,9 @@ result, a change of mode or control, a tag, an e-stop, a deadman stop) is publis
 happened. Subscribers each get their own bounded queue:
 
 - a *viewer* (a browser, the viser console) gets telemetry latest-value-wins: a newer
-  ``StateSnapshot`` or ``FrameSensed`` replaces the one still queued, so a slow viewer never
-  builds up lag; if its queue fills with events that may not be dropped it is *overflowed*
-  and told so (it reconnects and gets a fresh picture);
+  ``StateSnapshot``, ``FrameSensed`` or ``VideoCaptured`` replaces the one still queued, so
+  a slow viewer never builds up lag; if its queue fills with events that may not be
+  dropped it is *overflowed* and told so (it reconnects and gets a fresh picture);
 - a *lossless* subscriber (the recorder) never loses an event: when its queue is full, the
   publisher waits for room.
 """
@@ -22,7 +22,7 @@ from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from robot_bridge.types import SensorFrame
+from robot_bridge.types import SensorFrame, VideoFrame
 from server.deliberation.decisions import Prompt
 from sim.geometry import Pose
 
@@ -50,6 +50,7 @@ __all__ = [
     "Subscription",
     "SubscriptionOverflowError",
     "VictimTagged",
+    "VideoCaptured",
     "WeightsChanged",
 ]
 
@@ -66,6 +67,16 @@ class EventBody:
     def merged(self, newer: EventBody) -> EventBody:
         """This body and a newer one of its kind as one (by default: the newer wins)."""
         return newer
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class VideoCaptured(EventBody):
+    """The cameras at video rate, mid-move too (telemetry, for the viser console)."""
+
+    kind: ClassVar[str] = "video"
+    telemetry: ClassVar[bool] = True
+    coalesces: ClassVar[bool] = True
+    video: VideoFrame
 
 
 @dataclass(frozen=True, slots=True)

@@ -65,6 +65,7 @@ from server.events import (
     StateSnapshot,
     Subscription,
     VictimTagged,
+    VideoCaptured,
     WeightsChanged,
 )
 from server.robots import RobotFactory
@@ -131,6 +132,9 @@ class RuntimeConfig:
     tick_s: float = 0.02
     idle_s: float = 0.25
     """How long the loop waits when there is nothing to do before it senses again."""
+    video_hz: float = 15.0
+    """How often the cameras are captured for the console, mid-move too (0: never). Video
+    has its own task: rendering or reading cameras never delays a step or a command."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -227,6 +231,8 @@ class Runtime:
             asyncio.create_task(self._run(), name="runtime-loop"),
             asyncio.create_task(self._watch(), name="runtime-watch"),
         ]
+        if self.config.video_hz > 0:
+            self._tasks.append(asyncio.create_task(self._video(), name="runtime-video"))
 
     async def close(self) -> None:
         """Stop the robot first, then the tasks, the bridge and the bus. Safe to call twice."""
@@ -619,19 +625,18 @@ class Runtime:
 
     async def _step(self) -> bool:
         """One turn of the loop; ``True`` when there was nothing to do."""
-        frame = self._frame
-        # The frame taken after the last move still holds while nothing moved: an operator's
-        # command goes to the robot without waiting for another look (its latency is ours).
-        if not self._frame_fresh or (
-            frame is not None and self.clock() - frame.time >= self.config.idle_s
-        ):
-            await self._sense()
+        if not self._frame_fresh:
+            await self._sense()  # the look after a move, before anything else
         if self.operator_may_drive:
             command, self._command = self._command, None
             if command is None:
+                await self._sense_if_stale()
                 return True
+            # The frame taken after the last move still holds while nothing moved: the
+            # command goes to the robot without waiting for another look.
             await self._operator_step(command)
             return False
+        await self._sense_if_stale()
         decision = self.controller.decide()
         await self._sync_prompt()
         if decision is None:
@@ -665,6 +670,33 @@ class Runtime:
             self._snapshot_due = True
             return True
         return False
+
+    async def _sense_if_stale(self) -> None:
+        """Standing still, look again every ``idle_s`` (a victim may warm up, IR may change)."""
+        frame = self._frame
+        if frame is None or self.clock() - frame.time >= self.config.idle_s:
+            await self._sense()
+
+    async def _video(self) -> None:
+        """Capture the cameras at ``video_hz`` while the robot is connected (never lost:
+        a failing camera is reported once and tried again)."""
+        period = 1.0 / self.config.video_hz
+        failing = False
+        while True:
+            started = self.clock()
+            try:
+                video = await self.bridge.video()
+            except Exception as error:  # a camera's trouble must not stop the robot's loop
+                if not failing:
+                    log.warning("the cameras failed: %s", error)
+                    await self.bus.publish(LinkProblem(f"cameras: {error}"))
+                failing = True
+                video = None
+            else:
+                failing = False
+            if video is not None:
+                await self.bus.publish(VideoCaptured(video))
+            await asyncio.sleep(max(0.0, period - (self.clock() - started)))
 
     async def _operator_step(self, command: TeleopCommand) -> None:
         age = self.clock() - command.received

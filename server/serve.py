@@ -76,6 +76,7 @@ def build_runtime(settings: Settings) -> Runtime:
         command_max_age_s=settings.command_max_age_s,
         state_hz=settings.state_hz,
         idle_s=1.0 / settings.sense_hz,
+        video_hz=settings.video_hz if settings.cameras else 0.0,
     )
     return Runtime(
         Bridge(driver, quiet_s=1.0),

@@ -45,7 +45,10 @@ class Settings(BaseSettings):
     """Whether the simulated robot renders its front and rear cameras (the console shows
     them; a serial robot's cameras are separate devices)."""
     sense_hz: float = Field(default=15.0, gt=0, le=100)
-    """How often the robot is sensed while it stands still: the console's video rate."""
+    """How often the robot's depth, IR and thermal sensors are read while it stands still
+    (after every move they are read at once)."""
+    video_hz: float = Field(default=15.0, ge=0, le=60)
+    """How often the cameras are captured for the console, during moves too (0: no video)."""
     brain: Literal["maxq", "frontier"] = "maxq"
     """Who chooses in the controller: the MAXQ agent (the paper's), or the nearest-frontier
     baseline (no learning; what studies compare against)."""

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import viser
 
-from robot_bridge.types import SensorFrame
+from robot_bridge.types import SensorFrame, VideoFrame
 from sim.imaging import colorize, depth_image, thermal_image, upscale
 
 __all__ = [
@@ -129,9 +129,17 @@ class SensorPanel:
             jpeg_quality=85,
         )
         self.frames = 0
+        self.videos = 0
+
+    def apply_video(self, video: VideoFrame) -> None:
+        """Show the cameras of one video frame."""
+        self.front.image = upscale(video.front, 2)
+        if video.rear is not None:
+            self.rear.image = upscale(video.rear, 2)
+        self.videos += 1
 
     def apply_frame(self, frame: SensorFrame) -> None:
-        """Show one sensor frame."""
+        """Show one sensor frame (its cameras too, from a driver that puts them there)."""
         if frame.front_camera is not None:
             self.front.image = upscale(frame.front_camera, 2)
         if frame.rear_camera is not None:

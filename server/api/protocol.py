@@ -24,6 +24,7 @@ from server.events import (
     PromptClosed,
     PromptOpened,
     StateSnapshot,
+    VideoCaptured,
 )
 from sim.geometry import Pose
 
@@ -440,7 +441,7 @@ def encode_event(
             by=body.by,
             reason=body.reason,
         )
-    if isinstance(body, FrameSensed):
+    if isinstance(body, FrameSensed | VideoCaptured):
         return None
     assert dataclasses.is_dataclass(body)
     data = {f.name: _plain(getattr(body, f.name)) for f in dataclasses.fields(body)}

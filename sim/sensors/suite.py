@@ -82,8 +82,16 @@ class Sensors:
 
     def camera(self, pose: Pose, *, rear: bool = False) -> np.ndarray:
         """The front (or rear) colour camera, ``(120, 160, 3)`` uint8."""
+        return self._renderer().render(pose, rear=rear)
+
+    def camera_at(self, x_m: float, y_m: float, yaw: float) -> np.ndarray:
+        """The colour camera at any point of the scene (metres) looking along ``yaw``
+        (radians, counter-clockwise from east): a frame in the middle of a move."""
+        return self._renderer().render_at(x_m, y_m, yaw)
+
+    def _renderer(self) -> CameraRenderer:
         if self._camera is None:
             from sim.sensors.camera import CameraRenderer
 
             self._camera = CameraRenderer(self.scene)
-        return self._camera.render(pose, rear=rear)
+        return self._camera

@@ -128,3 +128,68 @@ def test_switching_from_simulator_to_serial_stops_first_and_reports(
     assert (stopped, moved) == (MoveResult.STOPPED, MoveResult.DONE)
     assert simulated.world.steps == 0 and robot.world.steps == 1
     assert [(e.kind, e.detail) for e in events] == [("switched", f"sim → {robot.port}")]
+
+
+# -- video ----------------------------------------------------------------------------------
+def test_the_simulated_cameras_stream_apart_from_the_sensor_frames() -> None:
+    driver = _sim(speed="max", cameras=True)
+    assert driver.video_frame() is None  # not connected yet
+
+    async def main() -> None:
+        await driver.connect()
+        frame = await driver.sense()
+        assert frame.front_camera is None and frame.rear_camera is None
+        video = await Bridge(driver).video()
+        assert video is not None and not video.moving
+        pose = driver.world.pose
+        assert (video.front == driver.sensors.camera(pose)).all()
+        assert video.rear is not None
+        assert (video.rear == driver.sensors.camera(pose, rear=True)).all()
+
+    run(main())
+    assert _sim(cameras=False).video_frame() is None
+
+
+def test_the_video_shows_a_turn_part_way_through() -> None:
+    driver = _sim(move_seconds=0.6, cameras=True)
+
+    async def main() -> None:
+        await driver.connect()
+        start = driver.world.pose
+        before = driver.sensors.camera(start)
+        after = driver.sensors.camera(start.turned(start.heading.left()))
+        move = asyncio.create_task(driver.execute(Action.ROTATE_LEFT))
+        await asyncio.sleep(0.3)
+        middle = await asyncio.to_thread(driver.video_frame)
+        assert await move is MoveResult.DONE
+        assert middle is not None and middle.moving
+        assert (middle.front != before).mean() > 0.2 and (middle.front != after).mean() > 0.2
+        end = driver.video_frame()
+        assert end is not None and not end.moving and (end.front == after).all()
+
+    run(main())
+
+
+def test_the_video_pose_part_way_through_a_move() -> None:
+    from robot_bridge.sim_driver import _partway
+
+    scene = sim.parse_scene(COURSE)
+    east = Pose(1, 1, Heading.E)
+    assert _partway(scene, east, Action.FORWARD, 0.5) == pytest.approx((1.5, 1.0, 0.0))
+    assert _partway(scene, east, Action.ROTATE_LEFT, 0.5)[2] == pytest.approx(0.7853981)
+    assert _partway(scene, east, Action.ROTATE_RIGHT, 2.0)[2] == pytest.approx(-1.5707963)
+    north = Pose(1, 1, Heading.N)  # a wall ahead: in a little, and back
+    x, y, _ = _partway(scene, north, Action.FORWARD, 0.5)
+    assert (x, y) == pytest.approx((1.0, 0.7))
+    assert _partway(scene, north, Action.FORWARD, 1.0)[:2] == pytest.approx((1.0, 1.0))
+    assert _partway(scene, Pose(2, 1, Heading.S), Action.FORWARD, 0.5)[:2] == pytest.approx(
+        (2.0, 1.5)
+    )  # into the drop: the robot is seen going over the edge
+
+
+def test_a_serial_robot_has_no_video() -> None:
+    async def main() -> None:
+        bridge = Bridge(SerialDriver("loop://"))
+        assert await bridge.video() is None
+
+    run(main())

@@ -11,7 +11,8 @@ from robot_bridge.types import Action, MoveResult
 from server.control import Role
 from server.deliberation.decisions import ActionDecision, ExitScene, Mode, Tag
 from server.errors import CommandError
-from server.events import Event
+from server.events import Event, VideoCaptured
+from server.runtime import RuntimeConfig
 from tests.server.console_helpers import make_console, run
 
 
@@ -101,3 +102,64 @@ def test_a_teleop_command_in_semi_auto_is_refused_and_the_mode_switch_lets_it_th
 
     run(main())
     assert [a for _, a, _ in console.driver.moves] == [Action.FORWARD]
+
+
+def test_the_cameras_stream_at_video_rate_during_a_move() -> None:
+    console = make_console(move_seconds=0.6, config=RuntimeConfig(video_hz=15.0))
+    console.driver.cameras = True
+
+    async def main() -> list[VideoCaptured]:
+        runtime = console.runtime
+        await runtime.start()
+        subscription = runtime.subscribe()
+        operator = runtime.connect("op", Role.OPERATOR)
+        await runtime.take_control(operator)
+        await runtime.teleop(operator, Action.FORWARD)
+        videos: list[VideoCaptured] = []
+        end = asyncio.get_running_loop().time() + 0.6
+        while (left := end - asyncio.get_running_loop().time()) > 0:
+            try:
+                event = await asyncio.wait_for(subscription.get(), left)
+            except TimeoutError:
+                break
+            if isinstance(event.body, VideoCaptured):
+                videos.append(event.body)
+            runtime.heard(operator)  # the deadman: the driving client is alive
+        await runtime.close()
+        return videos
+
+    videos = run(main())
+    moving = [v.video for v in videos if v.video.moving]
+    assert len(videos) >= 5 and len(moving) >= 3, f"{len(videos)} frames, {len(moving)} moving"
+    distinct = {v.front.tobytes() for v in moving}
+    assert len(distinct) >= 3, "the picture changes while the robot drives"
+
+
+def test_a_failing_camera_is_reported_once_and_the_robot_keeps_going() -> None:
+    console = make_console(config=RuntimeConfig(video_hz=50.0))
+    console.driver.cameras = True
+    calls = 0
+
+    def broken() -> None:
+        nonlocal calls
+        calls += 1
+        raise OSError("camera unplugged")
+
+    console.driver.video_frame = broken  # type: ignore[method-assign]
+    recorder = ListRecorder()
+
+    async def main() -> None:
+        runtime = console.runtime
+        runtime.add_recorder(recorder)
+        await runtime.start()
+        operator = runtime.connect("op", Role.OPERATOR)
+        await runtime.take_control(operator)
+        await asyncio.sleep(0.2)
+        await runtime.teleop(operator, Action.FORWARD)
+        await asyncio.sleep(0.1)
+        await runtime.close()
+
+    run(main())
+    problems = [e.body for e in recorder.events if e.kind == "link_problem"]
+    assert calls >= 5 and len(problems) == 1 and "camera unplugged" in str(problems[0])
+    assert [m[1] for m in console.driver.moves] == [Action.FORWARD]
