@@ -49,8 +49,13 @@ log = logging.getLogger(__name__)
 class ConsoleRates:
     """How often and how much the console sends each tab."""
 
-    video_hz: float = 15.0
-    """At most this many renders a second: camera, thermal and depth frames, map updates."""
+    video_hz: float = 30.0
+    """At most this many renders a second: camera, thermal and depth frames, map updates.
+    Above the runtime's video rate (15 Hz), so a video frame is shown as it comes instead of
+    being overtaken by the next one while the render waits its turn."""
+    motion_hz: float = 8.0
+    """How often the robot model is moved in the 3-D view during a move (its pose part-way,
+    from the video): smooth enough to follow, and each one costs the browser a redraw."""
     points_every_s: float = 2.0
     """The point cloud is re-sent at most this often (it is the heaviest thing shown)."""
     jpeg_quality: int = 70

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable, Coroutine
 from typing import TYPE_CHECKING, Any, cast
 
@@ -92,6 +93,7 @@ class ConsoleSession:
         self.closed = False
         self.lock = threading.Lock()
         self.renders = 0
+        self._placed = 0.0
         token = token_of_connection(console.server, client)
         role = console.tokens.role_of(token) if token else None
         self.gate: TokenGate | None = None
@@ -190,6 +192,12 @@ class ConsoleSession:
             views.map.apply_pose(changes.frame.pose)
         if changes.video is not None:
             views.sensors.apply_video(changes.video)
+            # The robot drives in the 3-D view too, at ``motion_hz``: every update of the
+            # scene is a redraw of the whole map in the browser (costly without a GPU).
+            now = time.monotonic()
+            if not changes.video.moving or now - self._placed >= 1.0 / self.console.rates.motion_hz:
+                self._placed = now
+                views.map.apply_place(changes.video.place)
         views.status.apply(snapshot, frame, self.label)
         views.session.apply(snapshot, mirror.session_started, mirror.session_name)
         for notice in changes.notices:

@@ -7,6 +7,8 @@ import math
 import time
 from typing import Literal
 
+import numpy as np
+
 from robot_bridge.errors import NotConnectedError, RobotBusyError, RobotEStoppedError
 from robot_bridge.serial.emulator import odometry_of
 from robot_bridge.types import (
@@ -73,6 +75,8 @@ class SimDriver:
         self._moves = 0
         self._motion: tuple[Action, float, Pose] | None = None
         """The move under way: what, when it began (monotonic), from where."""
+        self._video_noise = np.random.default_rng(0)
+        """The video thread's own noise (a generator is not shared between threads)."""
 
     @property
     def name(self) -> str:
@@ -147,7 +151,8 @@ class SimDriver:
             self._motion = None
 
     def video_frame(self) -> VideoFrame | None:
-        """The front and rear cameras now (``None`` without cameras or before ``connect``).
+        """The front, rear and thermal cameras now (``None`` without cameras or before
+        ``connect``).
 
         Safe to call from a worker thread (the bridge does, to keep the loop free): it reads
         the pose and the move under way once, and only it renders the cameras.
@@ -165,6 +170,8 @@ class SimDriver:
             time=now,
             front=self.sensors.camera_at(x_m, y_m, yaw),
             rear=self.sensors.camera_at(x_m, y_m, yaw + math.pi),
+            thermal_k=self.sensors.thermal.read_at(x, y, yaw, self._video_noise),
+            place=(x, y, yaw),
             moving=motion is not None,
         )
 

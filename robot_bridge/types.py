@@ -108,14 +108,19 @@ class VideoFrame:
 
     A ``SensorFrame`` is the robot's look after a move, what the controller decides on; the
     video is what the operator watches while it drives, so it comes from its own stream
-    (``Bridge.video``). ``front`` and ``rear`` are ``(height, width, 3)`` uint8; ``moving``
-    says whether a move was under way when they were taken.
+    (``Bridge.video``). ``front`` and ``rear`` are ``(height, width, 3)`` uint8; ``thermal_k``
+    the thermal camera (as in ``SensorFrame``) where the source streams it too; ``place``
+    where the robot was, grid ``x``, ``y`` in cells (fractional mid-move) and yaw in radians
+    counter-clockwise from east, where the source knows it; ``moving`` whether a move was
+    under way.
     """
 
     time: float
     """Host monotonic clock (seconds) when the images were taken."""
     front: np.ndarray
     rear: np.ndarray | None = None
+    thermal_k: np.ndarray | None = None
+    place: tuple[float, float, float] | None = None
     moving: bool = False
 
 

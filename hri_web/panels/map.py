@@ -104,6 +104,7 @@ class MapView:
         self._tiles: dict[tuple[int, int], viser.BatchedMeshHandle] = {}
         self._victims: dict[tuple[int, int], tuple[viser.SceneNodeHandle, ...]] = {}
         self._pose: Pose | None = None
+        self._place: tuple[float, float, float] | None = None
         self._utilities: tuple[tuple[str, float], ...] | None = None
         self._direction: str | None = None
         self.tile_updates = 0
@@ -229,11 +230,19 @@ class MapView:
         if pose is None or pose == self._pose:
             return
         self._pose = pose
-        x, y = self.centre(pose.x, pose.y)
-        self._robot.position = (x, y, 0.0)
-        self._robot.wxyz = _yaw_wxyz(pose.heading.yaw)
-        self._robot.visible = True
+        self.apply_place((pose.x, pose.y, pose.heading.yaw))
         self._place_direction()
+
+    def apply_place(self, place: tuple[float, float, float] | None) -> None:
+        """Show the robot at grid ``x``, ``y`` (fractional: part-way through a move) facing
+        ``yaw``: the video's pose, so the model drives and turns smoothly."""
+        if place is None or place == self._place:
+            return
+        self._place = place
+        x, y = self.centre(place[0], place[1])
+        self._robot.position = (x, y, 0.0)
+        self._robot.wxyz = _yaw_wxyz(place[2])
+        self._robot.visible = True
 
     def apply_trail(self, trail: tuple[Pose, ...]) -> None:
         """Draw the cells the robot went through, in order: in chunks of ``TRAIL_CHUNK``

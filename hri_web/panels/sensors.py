@@ -132,10 +132,12 @@ class SensorPanel:
         self.videos = 0
 
     def apply_video(self, video: VideoFrame) -> None:
-        """Show the cameras of one video frame."""
+        """Show the cameras of one video frame (its thermal image too, where it has one)."""
         self.front.image = upscale(video.front, 2)
         if video.rear is not None:
             self.rear.image = upscale(video.rear, 2)
+        if video.thermal_k is not None:
+            self._show_thermal(video.thermal_k)
         self.videos += 1
 
     def apply_frame(self, frame: SensorFrame) -> None:
@@ -144,14 +146,17 @@ class SensorPanel:
             self.front.image = upscale(frame.front_camera, 2)
         if frame.rear_camera is not None:
             self.rear.image = upscale(frame.rear_camera, 2)
-        kelvin = np.asarray(frame.thermal_k, dtype=np.float32)
+        self._show_thermal(frame.thermal_k)
+        self.depth.image = upscale(depth_image(frame.depth_mm), 10)
+        self.frames += 1
+
+    def _show_thermal(self, thermal_k: np.ndarray) -> None:
+        kelvin = np.asarray(thermal_k, dtype=np.float32)
         self.thermal.image = upscale(
             thermal_image(kelvin, low=THERMAL_LOW_K, high=THERMAL_HIGH_K), 10
         )
         hottest = float(np.nanmax(kelvin)) - KELVIN_0C if kelvin.size else float("nan")
         self.thermal_text.content = f"Hottest in view: **{hottest:.1f} °C**"
-        self.depth.image = upscale(depth_image(frame.depth_mm), 10)
-        self.frames += 1
 
 
 class IrPanel:

@@ -97,12 +97,23 @@ class ThermalSensor:
 
     def clean(self, pose: Pose) -> np.ndarray:
         """The noise-free frame in kelvin (float32) seen from ``pose``."""
+        return self._look(pose.x, pose.y, pose.heading.dx, pose.heading.dy)
+
+    def read_at(
+        self, x: float, y: float, yaw: float, rng: np.random.Generator | None
+    ) -> np.ndarray:
+        """A frame from anywhere: grid ``x``, ``y`` in cells (fractional: part-way through a
+        move), looking along ``yaw`` (radians, counter-clockwise from east)."""
+        return self._noisy(self._look(x, y, math.cos(yaw), -math.sin(yaw)), rng)
+
+    def _look(self, x: float, y: float, fx: float, fy: float) -> np.ndarray:
+        """The noise-free frame from grid ``(x, y)`` facing the grid vector ``(fx, fy)``."""
         p = self.params
         frame = self._background.copy()
         if not self._sources:
             return frame
-        fx, fy = pose.heading.dx, pose.heading.dy
-        rel = self._src_xy - (pose.x, pose.y)
+        on_cell = float(x).is_integer() and float(y).is_integer()
+        rel = self._src_xy - (x, y)
         forward = rel[:, 0] * fx + rel[:, 1] * fy  # cells
         left = rel[:, 0] * fy - rel[:, 1] * fx  # cells (left of forward, y grows south)
         distance = np.hypot(forward, left)
@@ -116,11 +127,12 @@ class ThermalSensor:
         # Far sources first so that nearer ones paint over them.
         for i in candidates[np.argsort(-distance[candidates])]:
             sx, sy, (width, height), temp = self._sources[i]
-            key = (pose.x, pose.y, int(i))
-            blocked = self._sight.get(key)
+            key = (int(x), int(y), int(i))
+            blocked = self._sight.get(key) if on_cell else None
             if blocked is None:
-                blocked = self._blocked(pose.x + 0.5, pose.y + 0.5, sx + 0.5, sy + 0.5, (sx, sy))
-                self._sight[key] = blocked
+                blocked = self._blocked(x + 0.5, y + 0.5, sx + 0.5, sy + 0.5, (sx, sy))
+                if on_cell:
+                    self._sight[key] = blocked
             if blocked:
                 continue
             # The source's front surface is 0.2 m nearer than its cell centre.
@@ -138,7 +150,9 @@ class ThermalSensor:
 
     def read(self, pose: Pose, rng: np.random.Generator | None) -> np.ndarray:
         """A frame from ``pose`` with seeded noise (none when ``rng`` is ``None``)."""
-        frame = self.clean(pose)
+        return self._noisy(self.clean(pose), rng)
+
+    def _noisy(self, frame: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
         if rng is None or self.params.noise_k == 0:
             return frame
         frame += rng.standard_normal(frame.shape, dtype=np.float32) * np.float32(

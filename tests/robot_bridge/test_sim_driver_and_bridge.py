@@ -145,6 +145,8 @@ def test_the_simulated_cameras_stream_apart_from_the_sensor_frames() -> None:
         assert (video.front == driver.sensors.camera(pose)).all()
         assert video.rear is not None
         assert (video.rear == driver.sensors.camera(pose, rear=True)).all()
+        assert video.place == (pose.x, pose.y, pose.heading.yaw)
+        assert video.thermal_k is not None and video.thermal_k.shape == (24, 32)
 
     run(main())
     assert _sim(cameras=False).video_frame() is None
@@ -162,7 +164,8 @@ def test_the_video_shows_a_turn_part_way_through() -> None:
         await asyncio.sleep(0.3)
         middle = await asyncio.to_thread(driver.video_frame)
         assert await move is MoveResult.DONE
-        assert middle is not None and middle.moving
+        assert middle is not None and middle.moving and middle.place is not None
+        assert 0.2 < middle.place[2] < 1.4  # between east (0) and north (π/2)
         assert (middle.front != before).mean() > 0.2 and (middle.front != after).mean() > 0.2
         end = driver.video_frame()
         assert end is not None and not end.moving and (end.front == after).all()

@@ -163,3 +163,17 @@ def test_readings_are_seeded_and_noisy():
     assert not np.array_equal(a.depth_mm, c.depth_mm)
     clean = Sensors(s, noise=False).read(pose)
     assert 1.0 < float(np.std(a.depth_mm - clean.depth_mm)) < 6.0
+
+
+def test_thermal_from_anywhere_matches_the_cell_poses_and_turns_in_between():
+    s = scene("..V..\n.....\n.....\n", "2 2 N")
+    thermal = Sensors(s, seed=0).thermal
+    for heading in Heading:
+        at_cell = thermal.clean(Pose(2, 2, heading))
+        anywhere = thermal.read_at(2.0, 2.0, heading.yaw, None)
+        assert np.allclose(at_cell, anywhere, atol=1e-3)
+    # Turning away from the victim (north, ahead) to the east, the heat slides left and out.
+    seen = [human_pixels(thermal.read_at(2.0, 2.0, math.pi / 2 - a, None)) for a in (0, 0.3, 1.2)]
+    assert seen[0] > seen[2] and seen[2] == 0
+    # Driving towards it, part-way, the victim grows.
+    assert human_pixels(thermal.read_at(2.0, 1.5, math.pi / 2, None)) > seen[0]
