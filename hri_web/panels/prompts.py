@@ -58,7 +58,7 @@ class PromptPanel:
         self.may_answer = may_answer
         self.prompt: Prompt | None = None
         self._folder: viser.GuiFolderHandle | None = None
-        self._buttons: list[viser.GuiButtonHandle | viser.GuiButtonGroupHandle] = []
+        self._buttons: list[viser.GuiButtonHandle] = []
 
     def open(self, prompt: Prompt) -> None:
         """Show ``prompt`` (replacing any other)."""
@@ -78,11 +78,10 @@ class PromptPanel:
                 self._button("Tag victim", "tag", "green", hint)
                 self._button("Reject", "reject", "red", hint)
             elif prompt.kind is PromptKind.DIRECTION:
-                group = self.gui.add_button_group(
-                    "Search direction", ["N", "E", "S", "W"], disabled=not self.may_answer
-                )
-                group.on_click(lambda event: self._send(str(event.target.value)))
-                self._buttons.append(group)
+                # Four buttons, not a button group: viser cannot disable a group, and an
+                # answer must disable every button at once.
+                for heading in ("N", "E", "S", "W"):
+                    self._button(heading, heading, "blue", hint)
             else:
                 self._button("Take control", "take_control", "orange", hint)
                 self._button("Let the robot retry", "reject", "gray", hint)

@@ -72,10 +72,21 @@
     if (teleop.pending !== null) teleop.sent.teleop++;
   }
 
+  // Answering needs driving control, as in the viser console: with nobody holding it, the
+  // page takes it first (the server handles the two messages in order); while someone else
+  // holds it the answer is theirs to give.
   function answer(response) {
     const prompt = teleop.prompt;
     if (!prompt) return false;
     if (!prompt.options.includes(response)) return false;
+    const holder = teleop.last ? teleop.last.control.holder : null;
+    if (!teleop.you) {
+      if (holder) {
+        log(`${holder} holds control and answers prompts; take control first`);
+        return true;
+      }
+      send({ type: "take_control" });
+    }
     send({ type: "prompt_response", prompt_id: prompt.prompt_id, response });
     return true;
   }
