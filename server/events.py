@@ -155,7 +155,8 @@ class PromptClosed(EventBody):
 
 @dataclass(frozen=True, slots=True)
 class MoveFinished(EventBody):
-    """A move ended: who ordered it (``controller`` or ``operator``) and how it ended."""
+    """A move ended: who ordered it (``controller`` or ``operator``), how it ended, and the
+    pose it started from (where a collision happened from)."""
 
     kind: ClassVar[str] = "move_finished"
     action: str

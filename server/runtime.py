@@ -654,6 +654,7 @@ class Runtime:
                 self.controller.feedback(decision.action, MoveResult.STOPPED)
                 raise
             self.controller.feedback(decision.action, result)
+            await self._sense()  # the look after the move, before the loop turns
         elif isinstance(decision, Prompt):
             await self.bus.publish(DecisionMade("prompt", decision.kind.value, decision.reason))
         elif isinstance(decision, Tag):
@@ -721,6 +722,9 @@ class Runtime:
             self._running_command = None
         self.controller.learn_from_operator(command.action, result)
         self._last_command_id = command.command_id
+        # The look after the move at once: the state that answers the command goes out with
+        # the map it changed, without a turn of the loop (other tasks' work) in between.
+        await self._sense()
 
     async def _execute(self, action: Action, by: str, command_id: int | None) -> MoveResult:
         self._snapshot_due = True
