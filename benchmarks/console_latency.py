@@ -8,7 +8,7 @@ monotonic clock), and the server's CPU. Baseline measured in the same run: a bar
 ``websockets`` echo server, one client sending at 10 Hz, round trip p50/p99. Targets:
 p99 ≤ 3 × the echo's p99 + 5 ms; every observer ≥ 20 states/s with no growing lag.
 
-    python benchmarks/console_latency.py [--seconds 10] [--observers 10] [--json PATH]
+    python benchmarks/console_latency.py [--seconds 30] [--observers 10] [--json PATH]
 """
 
 from __future__ import annotations
@@ -152,7 +152,12 @@ async def measure_console(port: int, seconds: float, observers: int) -> dict[str
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=10.0, help="time per measurement")
+    parser.add_argument(
+        "--seconds",
+        type=float,
+        default=30.0,
+        help="time per measurement (30 s: ~290 commands, so p99 is not one outlier)",
+    )
     parser.add_argument("--observers", type=int, default=10, help="observer connections")
     parser.add_argument("--json", metavar="PATH", help="write the results as JSON")
     args = parser.parse_args()
