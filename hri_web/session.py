@@ -117,7 +117,7 @@ class ConsoleSession:
         runtime = self.console.runtime
 
         async def connect() -> Client:
-            return runtime.connect("viser", role, keepalive=False)
+            return runtime.connect("viser", role, keepalive=False, video=True)
 
         self.role = role
         self.runtime_client = self.console.commands.call(connect)

@@ -52,6 +52,8 @@ class Client:
     """Must be heard to count as alive (a WebSocket); ``False``: alive while connected."""
     last_heard: float = 0.0
     connected: bool = True
+    video: bool = False
+    """Shows the cameras (a viser tab): video is captured only while such a client is here."""
     id: int = field(default_factory=lambda: next(_ids))
 
     @property

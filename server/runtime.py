@@ -291,9 +291,14 @@ class Runtime:
         return self._open_prompt
 
     # -- clients ----------------------------------------------------------------------------
-    def connect(self, name: str, role: Role, *, keepalive: bool = True) -> Client:
-        """A client arrived (``keepalive=False`` for a viser GUI: alive while connected)."""
-        client = Client(name=name, role=role, keepalive=keepalive, last_heard=self.clock())
+    def connect(
+        self, name: str, role: Role, *, keepalive: bool = True, video: bool = False
+    ) -> Client:
+        """A client arrived (``keepalive=False`` for a viser GUI: alive while connected;
+        ``video`` for one that shows the cameras)."""
+        client = Client(
+            name=name, role=role, keepalive=keepalive, last_heard=self.clock(), video=video
+        )
         self.clients.append(client)
         return client
 
@@ -679,12 +684,16 @@ class Runtime:
             await self._sense()
 
     async def _video(self) -> None:
-        """Capture the cameras at ``video_hz`` while the robot is connected (never lost:
-        a failing camera is reported once and tried again)."""
+        """Capture the cameras at ``video_hz`` while a client that shows them is connected
+        (nobody watching, nothing is rendered); a failing camera is reported once and tried
+        again."""
         period = 1.0 / self.config.video_hz
         failing = False
         while True:
             started = self.clock()
+            if not any(client.video for client in self.clients):
+                await asyncio.sleep(period)
+                continue
             try:
                 video = await self.bridge.video()
             except Exception as error:  # a camera's trouble must not stop the robot's loop

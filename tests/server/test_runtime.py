@@ -112,6 +112,7 @@ def test_the_cameras_stream_at_video_rate_during_a_move() -> None:
         runtime = console.runtime
         await runtime.start()
         subscription = runtime.subscribe()
+        runtime.connect("tab", Role.OBSERVER, keepalive=False, video=True)  # someone watches
         operator = runtime.connect("op", Role.OPERATOR)
         await runtime.take_control(operator)
         await runtime.teleop(operator, Action.FORWARD)
@@ -152,6 +153,7 @@ def test_a_failing_camera_is_reported_once_and_the_robot_keeps_going() -> None:
         runtime = console.runtime
         runtime.add_recorder(recorder)
         await runtime.start()
+        runtime.connect("tab", Role.OBSERVER, keepalive=False, video=True)
         operator = runtime.connect("op", Role.OPERATOR)
         await runtime.take_control(operator)
         await asyncio.sleep(0.2)
@@ -163,3 +165,28 @@ def test_a_failing_camera_is_reported_once_and_the_robot_keeps_going() -> None:
     problems = [e.body for e in recorder.events if e.kind == "link_problem"]
     assert calls >= 5 and len(problems) == 1 and "camera unplugged" in str(problems[0])
     assert [m[1] for m in console.driver.moves] == [Action.FORWARD]
+
+
+def test_no_video_is_captured_while_nobody_shows_it() -> None:
+    console = make_console(config=RuntimeConfig(video_hz=50.0))
+    console.driver.cameras = True
+    recorder = ListRecorder()
+
+    async def main() -> None:
+        runtime = console.runtime
+        runtime.add_recorder(recorder)
+        await runtime.start()
+        runtime.connect("ws", Role.OBSERVER)  # a WebSocket client gets no video
+        await asyncio.sleep(0.2)
+        assert not [e for e in recorder.events if e.kind == "video"]
+        tab = runtime.connect("tab", Role.OBSERVER, keepalive=False, video=True)
+        await asyncio.sleep(0.2)
+        assert len([e for e in recorder.events if e.kind == "video"]) >= 3
+        await runtime.disconnect(tab)
+        await asyncio.sleep(0.1)
+        count = len([e for e in recorder.events if e.kind == "video"])
+        await asyncio.sleep(0.2)
+        assert len([e for e in recorder.events if e.kind == "video"]) == count
+        await runtime.close()
+
+    run(main())
