@@ -53,9 +53,10 @@ class ConsoleRates:
     """At most this many renders a second: camera, thermal and depth frames, map updates.
     Above the runtime's video rate (15 Hz), so a video frame is shown as it comes instead of
     being overtaken by the next one while the render waits its turn."""
-    motion_hz: float = 8.0
-    """How often the robot model is moved in the 3-D view during a move (its pose part-way,
-    from the video): smooth enough to follow, and each one costs the browser a redraw."""
+    scene_hz: float = 8.0
+    """At most this many updates a second of the 3-D map (cells, trail, cloud, the robot
+    part-way through a move): smooth enough to follow, and each one costs the browser a
+    redraw of the whole map."""
     points_every_s: float = 2.0
     """The point cloud is re-sent at most this often (it is the heaviest thing shown)."""
     jpeg_quality: int = 70
@@ -214,7 +215,7 @@ class ViserConsole:
         period = 1.0 / self.rates.video_hz
         while not self._stop.is_set():
             started = time.monotonic()
-            self.mirror.ready.wait(1.0)
+            self.mirror.ready.wait(1.0 / self.rates.scene_hz)  # the map's backlog, too
             if self._stop.is_set():
                 return
             changes = self.mirror.take()

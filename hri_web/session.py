@@ -93,7 +93,9 @@ class ConsoleSession:
         self.closed = False
         self.lock = threading.Lock()
         self.renders = 0
-        self._placed = 0.0
+        self._backlog = Changes()
+        self._scene_at = 0.0
+        self._place: tuple[float, float, float] | None = None
         token = token_of_connection(console.server, client)
         role = console.tokens.role_of(token) if token else None
         self.gate: TokenGate | None = None
@@ -155,14 +157,33 @@ class ConsoleSession:
         views = self.views
         assert views is not None
         mirror = self.console.mirror
+        # The 3-D map is shown at most ``scene_hz`` times a second, the panels at every
+        # render: each update of the scene costs the browser a redraw of the whole map
+        # (costly without a GPU), and it must not starve the video. Until then the map's
+        # changes wait here, merged.
+        backlog = self._backlog
         if changes.full_map is not None:
-            views.map.apply_grid(changes.full_map)
-        if changes.cells:
-            views.map.apply_cells(changes.cells)
+            backlog.full_map, backlog.cells = changes.full_map, {}
+        backlog.cells.update(changes.cells)
         if changes.trail is not None:
-            views.map.apply_trail(changes.trail)
+            backlog.trail = changes.trail
         if changes.points is not None:
-            views.map.apply_points(changes.points)
+            backlog.points = changes.points
+        if changes.video is not None:
+            self._place = changes.video.place
+        now = time.monotonic()
+        scene_due = first or now - self._scene_at >= 1.0 / self.console.rates.scene_hz
+        if scene_due:
+            self._scene_at = now
+            self._backlog = Changes()
+            if backlog.full_map is not None:
+                views.map.apply_grid(backlog.full_map)
+            if backlog.cells:
+                views.map.apply_cells(backlog.cells)
+            if backlog.trail is not None:
+                views.map.apply_trail(backlog.trail)
+            if backlog.points is not None:
+                views.map.apply_points(backlog.points)
         if changes.prompt_closed is not None:
             prompt_id, response, by = changes.prompt_closed
             if views.prompt.prompt is not None and views.prompt.prompt.id == prompt_id:
@@ -180,7 +201,6 @@ class ConsoleSession:
         snapshot = changes.snapshot or views.snapshot
         if changes.snapshot is not None:
             views.snapshot = changes.snapshot
-            views.map.apply_snapshot(changes.snapshot)
             you = changes.snapshot.holder == self.label
             views.control.apply(changes.snapshot, you)
         if changes.weights is not None:
@@ -189,15 +209,16 @@ class ConsoleSession:
         if changes.frame is not None:
             views.sensors.apply_frame(changes.frame)
             views.ir.apply_frame(changes.frame)
-            views.map.apply_pose(changes.frame.pose)
         if changes.video is not None:
             views.sensors.apply_video(changes.video)
-            # The robot drives in the 3-D view too, at ``motion_hz``: every update of the
-            # scene is a redraw of the whole map in the browser (costly without a GPU).
-            now = time.monotonic()
-            if not changes.video.moving or now - self._placed >= 1.0 / self.console.rates.motion_hz:
-                self._placed = now
-                views.map.apply_place(changes.video.place)
+        if scene_due:
+            # The newest of each: victims and direction, the pose after the last move, and
+            # the robot part-way through the move under way (from the video).
+            if snapshot is not None:
+                views.map.apply_snapshot(snapshot)
+            if frame is not None:
+                views.map.apply_pose(frame.pose)
+            views.map.apply_place(self._place)
         views.status.apply(snapshot, frame, self.label)
         views.session.apply(snapshot, mirror.session_started, mirror.session_name)
         for notice in changes.notices:
