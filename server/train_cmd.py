@@ -1,7 +1,10 @@
 """``hri-console train``: MAXQ and flat Q-learning on freshly generated scenes.
 
 Writes the policy file (both learners' tables), the learning curves as CSV and as a PNG like
-the paper's Fig. 7a, and prints each learner's stored values and convergence.
+the paper's Fig. 7a, and prints each learner's stored values and convergence. Two curves per
+learner: the training curve (each epsilon-greedy trial's reward, ``<stem>-curves.csv``) and
+the greedy evaluation curve (the frozen policy on held-out scenes at checkpoints,
+``<stem>-eval.csv``); the PNG draws one panel each.
 """
 
 from __future__ import annotations
@@ -22,22 +25,25 @@ from rich.table import Table
 
 from server.deliberation.policy import Policy
 from server.deliberation.training import (
+    EvaluationRecord,
     TrainingConfig,
     TrainingRun,
     TrialRecord,
     convergence_trial,
     moving_average,
+    settled_trial,
     train,
 )
 from server.policy_files import write_policy
 
-__all__ = ["train_command", "write_curves_png"]
+__all__ = ["train_command", "write_curves_png", "write_eval_csv"]
 
 out = Console(soft_wrap=True)
 err = Console(stderr=True, soft_wrap=True)
 
 WINDOW = 20
 """Trials in the moving average of the plotted curves."""
+_DEFAULTS = TrainingConfig()
 CONVERGENCE_WINDOW = 10
 """Trials in the moving average the convergence trial is read from: short, so that it
 tells when a learner got there rather than how long the average takes to catch up."""
@@ -64,14 +70,31 @@ def write_curves_csv(path: Path, runs: list[TrainingRun]) -> None:
                 writer.writerow(asdict(record))
 
 
+def write_eval_csv(path: Path, runs: list[TrainingRun]) -> None:
+    """One row per learner and evaluation checkpoint."""
+    fields = list(EvaluationRecord.__dataclass_fields__)
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        for run in runs:
+            for record in run.evaluations:
+                writer.writerow(asdict(record))
+
+
 def write_curves_png(path: Path, runs: list[TrainingRun], *, window: int = WINDOW) -> None:
-    """Reward per trial (moving average) of each learner, like the paper's Fig. 7a."""
+    """Left: reward per training trial (moving average) of each learner, like the paper's
+    Fig. 7a. Right (when the run evaluated): the greedy policy's mean reward on the held-out
+    scenes against the trials trained (log scale past 10, where the checkpoints thin out)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 4.2), dpi=120)
+    evaluated = any(run.evaluations for run in runs)
+    fig, axes = plt.subplots(
+        1, 2 if evaluated else 1, figsize=(13.5 if evaluated else 7.5, 4.4), dpi=120, squeeze=False
+    )
+    ax = axes[0][0]
     colours = {"maxq": "#1f77b4", "flat": "#d62728"}
     labels = {"maxq": "MAXQ", "flat": "flat Q-learning"}
     for run in runs:
@@ -90,9 +113,43 @@ def write_curves_png(path: Path, runs: list[TrainingRun], *, window: int = WINDO
             ax.axvline(conv + 1, color=colours[run.learner], linestyle=":", linewidth=1)
     ax.set_xlabel("trial (a new random scene each)")
     ax.set_ylabel("total reward per trial")
-    ax.set_title(f"Learning curves (moving average over {window} trials; dotted: 95 % reached)")
+    ax.set_title(
+        f"Training (epsilon-greedy; moving average over {window} trials; dotted: 95 % reached)",
+        fontsize=10,
+    )
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
+    if evaluated:
+        ev = axes[0][1]
+        last = max(len(run.records) for run in runs)
+        scenes = 0
+        for run in runs:
+            if not run.evaluations:
+                continue
+            scenes = run.evaluations[0].scenes
+            xs = [e.trial for e in run.evaluations]
+            ev.plot(
+                xs,
+                [e.reward for e in run.evaluations],
+                color=colours[run.learner],
+                linewidth=1.6,
+                marker="o",
+                markersize=2.5,
+                label=labels[run.learner],
+            )
+            settling = settled_trial(run.evaluations, len(run.records))
+            ev.axhline(settling.threshold, color=colours[run.learner], linestyle="--", lw=0.7)
+            if settling.settled is not None:
+                ev.axvline(settling.settled, color=colours[run.learner], linestyle=":", lw=1)
+        ev.set_xscale("symlog", linthresh=10, linscale=1.0)
+        ev.set_xlim(0, last * 1.05)
+        ev.set_xlabel("trials trained (linear to 10, log beyond)")
+        ev.set_ylabel(f"greedy reward, mean of {scenes} held-out scenes")
+        ev.set_title(
+            "Greedy evaluation (dashed: 95 % of final; dotted: reached and stays)", fontsize=10
+        )
+        ev.grid(alpha=0.3)
+        ev.legend(loc="lower right")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -110,6 +167,15 @@ def train_command(
     size: Annotated[int, typer.Option(help="Side of the training scenes, cells (8..60).")] = 20,
     max_steps: Annotated[int, typer.Option(help="Step limit of one trial.")] = 1500,
     jobs: Annotated[int, typer.Option(help="Learners trained in parallel processes.")] = 2,
+    eval_scenes: Annotated[
+        int, typer.Option(help="Held-out scenes of the greedy evaluation (0: none).")
+    ] = _DEFAULTS.eval_scenes,
+    eval_dense: Annotated[
+        int, typer.Option(help="Evaluate after every trial up to this one...")
+    ] = _DEFAULTS.eval_dense,
+    eval_every: Annotated[
+        int, typer.Option(help="...then after every this many trials (and the last).")
+    ] = _DEFAULTS.eval_every,
     json_path: Annotated[
         Path | None, typer.Option("--json", help="Also write a JSON summary here.")
     ] = None,
@@ -122,7 +188,14 @@ def train_command(
         raise typer.Exit(2)
     try:
         config = TrainingConfig(
-            trials=trials, seed=seed, width=size, height=size, max_steps=max_steps
+            trials=trials,
+            seed=seed,
+            width=size,
+            height=size,
+            max_steps=max_steps,
+            eval_scenes=eval_scenes,
+            eval_dense=eval_dense,
+            eval_every=eval_every,
         )
     except ValueError as error:
         err.print(f"[bold red]error:[/] {error}", highlight=False)
@@ -167,6 +240,9 @@ def train_command(
         "seed": seed,
         "scene_size": size,
         "max_steps": max_steps,
+        "eval_scenes": eval_scenes,
+        "eval_dense": eval_dense,
+        "eval_every": eval_every,
         "steps_done": {r.learner: r.steps_done for r in runs},
         "stored_values": {r.learner: r.stored_values for r in runs},
     }
@@ -175,19 +251,36 @@ def train_command(
     stem = out_path.with_suffix("")
     csv_path = Path(f"{stem}-curves.csv")
     png_path = Path(f"{stem}-curves.png")
+    eval_path = Path(f"{stem}-eval.csv")
     write_curves_csv(csv_path, runs)
+    if eval_scenes:
+        write_eval_csv(eval_path, runs)
     write_curves_png(png_path, runs)
 
     table = Table(title=f"Training, {trials} trials on {size}×{size} scenes (seed {seed})")
     for col in (
         "learner",
         "stored values",
-        "95 % at trial",
+        "training: 95 % at trial",
         "final reward",
         "final steps",
         "fully explored (last 10 %)",
     ):
         table.add_column(col, justify="right")
+    greedy_table = Table(
+        title=f"Greedy evaluation on {eval_scenes} held-out scenes, checkpoints after trials "
+        f"0–{min(eval_dense, trials)}, then every {eval_every}"
+    )
+    for col in (
+        "learner",
+        "95 % reached and stays, after trials",
+        "first reached",
+        "final reward",
+        "95 % threshold",
+        "last: fully explored",
+        "last: steps",
+    ):
+        greedy_table.add_column(col, justify="right")
     summary: dict[str, Any] = {"meta": meta, "learners": {}}
     for run in runs:
         rewards = [r.reward for r in run.records]
@@ -196,6 +289,26 @@ def train_command(
         final_reward = sum(r.reward for r in tail) / len(tail)
         final_steps = sum(r.steps for r in tail) / len(tail)
         explored = sum(r.fully_explored for r in tail) / len(tail)
+        figures: dict[str, Any] = {
+            "stored_values": run.stored_values,
+            "convergence_trial": conv + 1 if conv < len(rewards) else None,
+            "final_reward": final_reward,
+            "final_steps": final_steps,
+            "final_fully_explored": explored,
+        }
+        if run.evaluations:
+            settling = settled_trial(run.evaluations, len(run.records))
+            last = run.evaluations[-1]
+            figures["evaluation"] = {**asdict(settling), "last": asdict(last)}
+            greedy_table.add_row(
+                run.learner,
+                _bracket(settling.settled, settling.before),
+                "never" if settling.reached is None else str(settling.reached),
+                f"{settling.final:.0f}",
+                f"{settling.threshold:.0f}",
+                f"{last.fully_explored} of {last.scenes}",
+                f"{last.steps:.0f}",
+            )
         table.add_row(
             run.learner,
             f"{run.stored_values:,}",
@@ -204,14 +317,20 @@ def train_command(
             f"{final_steps:.0f}",
             f"{explored:.0%}",
         )
-        summary["learners"][run.learner] = {
-            "stored_values": run.stored_values,
-            "convergence_trial": conv + 1 if conv < len(rewards) else None,
-            "final_reward": final_reward,
-            "final_steps": final_steps,
-            "final_fully_explored": explored,
-        }
+        summary["learners"][run.learner] = figures
     out.print(table)
-    out.print(f"policy: {out_path}\ncurves: {csv_path}, {png_path}", highlight=False)
+    if eval_scenes:
+        out.print(greedy_table)
+    evals = f", {eval_path}" if eval_scenes else ""
+    out.print(f"policy: {out_path}\ncurves: {csv_path}{evals}, {png_path}", highlight=False)
     if json_path is not None:
         json_path.write_text(json.dumps(summary, indent=2) + os.linesep)
+
+
+def _bracket(settled: int | None, before: int | None) -> str:
+    """A settling trial and, where the checkpoints are sparse, the one before it."""
+    if settled is None:
+        return "never"
+    if before is None or before == settled - 1:
+        return str(settled)
+    return f"{settled} (not yet at {before})"

@@ -5,10 +5,21 @@ seed and the trial number, so a run is reproducible and the two learners see the
 scenes. HC requests are answered by a ``SimulatedOperator``; tags and exits are judged by the
 truth of the scene (``SceneJudge``). Moves are not shielded: collisions must teach. Pure
 compute — the command writes the files.
+
+Two curves come out of a run. The *training* curve is each trial's reward while learning:
+epsilon-greedy, under the paper's schedule (``DecaySchedule``), so early on it measures the
+exploration noise as much as what was learned. The *evaluation* curve is the standard RL
+complement: at checkpoints (``evaluation_checkpoints``) a frozen copy of the tables drives
+a greedy, non-learning agent over a fixed set of held-out generated scenes
+(``eval_scene_seed``, apart from every training scene), and the mean reward, steps,
+coverage and collisions are recorded (``EvaluationRecord``). Evaluation touches nothing
+training uses — not the tables, not the agent's step counter or RNG — so a run's training
+is bit for bit the same with and without it. ``settled_trial`` reads convergence off it.
 """
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
@@ -25,7 +36,21 @@ from server.deliberation.operators import SceneJudge
 from sim.generator import generate_scene
 from sim.scene import Scene
 
-__all__ = ["Learner", "TrainingConfig", "TrainingRun", "TrialRecord", "convergence_trial", "train"]
+__all__ = [
+    "EvaluationRecord",
+    "Learner",
+    "Settling",
+    "TrainingConfig",
+    "TrainingRun",
+    "TrialRecord",
+    "convergence_trial",
+    "eval_scene_seed",
+    "evaluate",
+    "evaluation_checkpoints",
+    "final_evaluation_reward",
+    "settled_trial",
+    "train",
+]
 
 Learner = Literal["maxq", "flat"]
 
@@ -33,7 +58,20 @@ Learner = Literal["maxq", "flat"]
 @dataclass(frozen=True, slots=True)
 class TrainingConfig:
     """How to train. ``max_steps`` caps a trial (the early, random ones wander): 1500 robot
-    steps, about twice what a good policy needs on 20 × 20."""
+    steps, about twice what a good policy needs on 20 × 20.
+
+    Greedy evaluation (see ``evaluation_checkpoints``): ``eval_scenes`` held-out scenes
+    (0: no evaluation), after every trial up to ``eval_dense`` and then every
+    ``eval_every`` trials. The defaults, 6 scenes, dense to 30, then every 100, are chosen
+    from where learning happens and what it costs: under the paper's schedule epsilon
+    reaches 0 and alpha its floor after 10,000 primitive steps, about 13 trials of 20 × 20,
+    so the curves move within the first 20–30 trials and trial-by-trial resolution is
+    needed there; after that the learning rate is at its floor (0.05) and a checkpoint
+    every 100 trials shows whether the greedy policy holds. A checkpoint costs about as
+    much as ``eval_scenes`` trials, so 1,800 trials add 49 checkpoints, ~300 evaluation
+    episodes (+16 % run time) — 6 scenes, each start of the generator used twice, keep
+    one bad scene from deciding the mean while staying within that budget.
+    """
 
     trials: int = 1800
     seed: int = 0
@@ -42,10 +80,21 @@ class TrainingConfig:
     max_steps: int = 1500
     gamma: float = 0.95
     schedule: DecaySchedule = field(default_factory=DecaySchedule)
+    eval_scenes: int = 6
+    eval_dense: int = 30
+    eval_every: int = 100
 
     def __post_init__(self) -> None:
         if self.trials < 1:
             raise ValueError(f"trials = {self.trials!r}: must be at least 1")
+        if not 0 <= self.eval_scenes <= MAX_EVAL_SCENES:
+            raise ValueError(
+                f"eval_scenes = {self.eval_scenes!r}: must lie in 0..{MAX_EVAL_SCENES}"
+            )
+        if self.eval_dense < 0:
+            raise ValueError(f"eval_dense = {self.eval_dense!r}: must be ≥ 0")
+        if self.eval_every < 1:
+            raise ValueError(f"eval_every = {self.eval_every!r}: must be at least 1")
         if not (8 <= self.width <= 60 and 8 <= self.height <= 60):
             raise ValueError(
                 f"training scenes of {self.width}×{self.height}: sizes run from 8 to 60"
@@ -72,14 +121,34 @@ class TrialRecord:
     epsilon: float
 
 
+@dataclass(frozen=True, slots=True)
+class EvaluationRecord:
+    """One checkpoint of the evaluation curve: the greedy policy after ``trial`` training
+    trials (0: untrained), averaged over the held-out scenes."""
+
+    trial: int
+    learner: str
+    scenes: int
+    reward: float
+    reward_min: float
+    steps: float
+    coverage: float
+    collisions: float
+    fully_explored: int
+    exited_early: int
+    victims_found: int
+    victims_total: int
+
+
 @dataclass(slots=True)
 class TrainingRun:
-    """A learner's tables and curve."""
+    """A learner's tables and curves."""
 
     learner: str
     tables: MaxQTables | FlatQTable
     records: list[TrialRecord]
     steps_done: int
+    evaluations: list[EvaluationRecord] = field(default_factory=list)
 
     @property
     def stored_values(self) -> int:
@@ -87,9 +156,47 @@ class TrainingRun:
         return self.tables.stored_values
 
 
+MAX_EVAL_SCENES = 1000
+_EVAL_SEED_BASE = 1 << 50
+"""Held-out scene seeds start here: training seeds (``seed * 1_000_003 + trial``) stay far
+below it for any seed under 10⁹."""
+
+
 def trial_scene_seed(seed: int, trial: int) -> int:
     """The generator seed of one trial's scene (shared by both learners)."""
     return seed * 1_000_003 + trial
+
+
+def eval_scene_seed(seed: int, index: int) -> int:
+    """The generator seed of held-out scene ``index`` of a run: a range no training scene
+    of any run uses, so the evaluation scenes are never trained on."""
+    if not 0 <= index < MAX_EVAL_SCENES:
+        raise ValueError(f"index = {index!r}: must lie in 0..{MAX_EVAL_SCENES - 1}")
+    return _EVAL_SEED_BASE + seed * MAX_EVAL_SCENES + index
+
+
+def evaluation_checkpoints(trials: int, *, dense: int, every: int) -> list[int]:
+    """The numbers of training trials after which the greedy policy is evaluated: 0 (the
+    untrained policy), every trial up to ``dense``, then every ``every``-th, and the last."""
+    points = set(range(min(dense, trials) + 1))
+    points.update(range(every, trials + 1, every))
+    points.add(trials)
+    return sorted(points)
+
+
+def _agent(
+    learner: Learner,
+    tables: MaxQTables | FlatQTable,
+    *,
+    schedule: DecaySchedule | None,
+    rng: np.random.Generator,
+    learning: bool,
+) -> MaxQAgent | FlatQAgent:
+    if learner == "maxq":
+        assert isinstance(tables, MaxQTables)
+        return MaxQAgent(tables, schedule=schedule, rng=rng, learning=learning)
+    assert isinstance(tables, FlatQTable)
+    return FlatQAgent(tables, schedule=schedule, rng=rng, learning=learning)
 
 
 def train(
@@ -97,19 +204,36 @@ def train(
     config: TrainingConfig = TrainingConfig(),
     *,
     progress: Callable[[TrialRecord], None] | None = None,
+    on_evaluation: Callable[[EvaluationRecord], None] | None = None,
 ) -> TrainingRun:
-    """Train one learner for ``config.trials`` trials."""
+    """Train one learner for ``config.trials`` trials, evaluating its greedy policy at the
+    checkpoints of ``config`` (see the module docstring)."""
     rng = np.random.default_rng(config.seed)
     tables: MaxQTables | FlatQTable
     if learner == "maxq":
         tables = MaxQTables(gamma=config.gamma)
-        agent: MaxQAgent | FlatQAgent = MaxQAgent(tables, schedule=config.schedule, rng=rng)
     elif learner == "flat":
         tables = FlatQTable(gamma=config.gamma)
-        agent = FlatQAgent(tables, schedule=config.schedule, rng=rng)
     else:
         raise ValueError(f"learner = {learner!r}: expected 'maxq' or 'flat'")
+    agent = _agent(learner, tables, schedule=config.schedule, rng=rng, learning=True)
+    held_out = [
+        generate_scene(config.width, config.height, seed=eval_scene_seed(config.seed, i))
+        for i in range(config.eval_scenes)
+    ]
+    checkpoints = set(
+        evaluation_checkpoints(config.trials, dense=config.eval_dense, every=config.eval_every)
+    )
     records: list[TrialRecord] = []
+    evaluations: list[EvaluationRecord] = []
+
+    def checkpoint(done: int) -> None:
+        if held_out and done in checkpoints:
+            evaluations.append(evaluate(learner, tables, held_out, config, trial=done))
+            if on_evaluation is not None:
+                on_evaluation(evaluations[-1])
+
+    checkpoint(0)
     for trial in range(config.trials):
         trial_seed = trial_scene_seed(config.seed, trial)
         scene = generate_scene(config.width, config.height, seed=trial_seed)
@@ -133,7 +257,71 @@ def train(
         records.append(record)
         if progress is not None:
             progress(record)
-    return TrainingRun(learner, tables, records, agent.steps_done)
+        checkpoint(trial + 1)
+    return TrainingRun(learner, tables, records, agent.steps_done, evaluations)
+
+
+def evaluate(
+    learner: Learner,
+    tables: MaxQTables | FlatQTable,
+    scenes: list[Scene],
+    config: TrainingConfig,
+    *,
+    trial: int,
+) -> EvaluationRecord:
+    """The greedy policy of ``tables`` on ``scenes``: one checkpoint of the evaluation curve.
+
+    The tables are copied and driven by a fresh agent that does not learn (epsilon 0, no
+    updates, its own RNG), so training's tables, step counter and RNG are untouched. The
+    conditions are training's — same rewards, simulated operator answering HC, unshielded
+    (the policy's own collisions count), ``max_steps`` — without the trainer's hand: no
+    exploration, no learning, and an exit is an exit (training refuses early exits so that
+    random trials explore; a frozen greedy policy that wants to leave would repeat the
+    refused exit forever, so here it leaves, paying the paper's −10 and losing the cells it
+    did not explore). Scene ``i`` starts at start ``i mod 3`` with seed ``i``.
+    """
+    if not scenes:
+        raise ValueError("no scenes to evaluate on")
+    frozen = copy.deepcopy(tables)
+    results: list[EpisodeResult] = []
+    for i, scene in enumerate(scenes):
+        agent = _agent(learner, frozen, schedule=None, rng=np.random.default_rng(i), learning=False)
+        controller = Controller(
+            scene.width,
+            scene.height,
+            cell_m=scene.cell_m,
+            brain=agent,
+            mode=Mode.SEMI_AUTO,
+            judge=SceneJudge(scene),
+            shield=False,
+            refuse_early_exit=False,
+            seed=i,
+        )
+        results.append(
+            run_episode(
+                scene,
+                i % len(scene.starts),
+                controller,
+                seed=i,
+                max_steps=config.max_steps,
+                points=False,
+            )
+        )
+    n = len(results)
+    return EvaluationRecord(
+        trial=trial,
+        learner=learner,
+        scenes=n,
+        reward=sum(r.reward for r in results) / n,
+        reward_min=min(r.reward for r in results),
+        steps=sum(r.steps for r in results) / n,
+        coverage=sum(r.coverage for r in results) / n,
+        collisions=sum(r.collision_count for r in results) / n,
+        fully_explored=sum(r.fully_explored for r in results),
+        exited_early=sum(r.exited and not r.fully_explored for r in results),
+        victims_found=sum(r.victims_found for r in results),
+        victims_total=sum(r.victims_total for r in results),
+    )
 
 
 def run_trial(
@@ -190,3 +378,56 @@ def convergence_trial(rewards: list[float], *, window: int = 50, share: float = 
         if (v >= goal) if rising else (v <= goal):
             return i
     return len(rewards)
+
+
+def final_evaluation_reward(evaluations: list[EvaluationRecord], trials: int) -> float:
+    """A learner's final evaluation level: the mean reward of its checkpoints in the last
+    tenth of training (after more than 90 % of ``trials``; at least the last checkpoint)."""
+    if not evaluations:
+        raise ValueError("no evaluation checkpoints")
+    late = [e.reward for e in evaluations if e.trial > 0.9 * trials] or [evaluations[-1].reward]
+    return float(np.mean(late))
+
+
+@dataclass(frozen=True, slots=True)
+class Settling:
+    """When an evaluation curve reached its final level: ``reached`` is the first
+    checkpoint at or above ``threshold``, ``settled`` the first from which every later
+    checkpoint is (``None``: never); ``before`` is the checkpoint preceding ``settled``, so
+    the true settling trial lies in (``before``, ``settled``]."""
+
+    final: float
+    threshold: float
+    reached: int | None
+    settled: int | None
+    before: int | None
+
+
+def settled_trial(
+    evaluations: list[EvaluationRecord], trials: int, *, share: float = 0.95
+) -> Settling:
+    """The trial at which the greedy evaluation reward reaches, and from then on never falls
+    below, ``share`` of the final level ``F`` (``final_evaluation_reward``).
+
+    The threshold is ``F − (1 − share)·|F|``: for a positive final level (a learner that
+    explores) exactly ``share · F``, "95 % of the final reward". For a negative one it is
+    the level ``(1 − share)·|F|`` below ``F`` (``share · F`` would lie above a negative
+    final and could never be reached by a curve that ends there), and near zero the band
+    shrinks to nothing — a final level near zero is reported, not glossed: ``F`` and the
+    threshold come with the answer. No smoothing: each checkpoint is already a mean over
+    the held-out scenes of a deterministic greedy run. The untrained checkpoint (trial 0)
+    counts like any other, so a curve that starts and stays at its final level settles at 0.
+    """
+    if not 0 < share <= 1:
+        raise ValueError(f"share = {share!r}: must lie in (0, 1]")
+    final = final_evaluation_reward(evaluations, trials)
+    threshold = final - (1 - share) * abs(final)
+    reached = next((e.trial for e in evaluations if e.reward >= threshold), None)
+    settled: int | None = None
+    before: int | None = None
+    for i in range(len(evaluations) - 1, -1, -1):
+        if evaluations[i].reward < threshold:
+            break
+        settled = evaluations[i].trial
+        before = evaluations[i - 1].trial if i > 0 else None
+    return Settling(final, threshold, reached, settled, before)

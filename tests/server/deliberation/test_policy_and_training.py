@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import json
 from pathlib import Path
 
 import numpy as np
@@ -15,10 +16,15 @@ from server.deliberation.controller import Controller
 from server.deliberation.maxq.learner import MaxQTables
 from server.deliberation.policy import Policy, PolicyError
 from server.deliberation.training import (
+    EvaluationRecord,
     TrainingConfig,
     convergence_trial,
+    eval_scene_seed,
+    evaluation_checkpoints,
     moving_average,
+    settled_trial,
     train,
+    trial_scene_seed,
 )
 from server.policy_files import read_policy, write_policy
 
@@ -73,7 +79,7 @@ def test_a_policy_without_maxq_cannot_drive() -> None:
 
 
 def test_training_is_reproducible_and_learns() -> None:
-    config = TrainingConfig(trials=4, width=10, height=10, max_steps=300)
+    config = TrainingConfig(trials=4, width=10, height=10, max_steps=300, eval_scenes=0)
     a = train("maxq", config)
     b = train("maxq", config)
     assert [r.reward for r in a.records] == [r.reward for r in b.records]
@@ -81,6 +87,66 @@ def test_training_is_reproducible_and_learns() -> None:
     assert any(np.any(t != 0) for t in a.tables.arrays().values())
     flat = train("flat", config)
     assert flat.stored_values > 10 * a.stored_values
+
+
+@pytest.mark.parametrize("learner", ["maxq", "flat"])
+def test_evaluating_leaves_training_bit_for_bit_the_same(learner: str) -> None:
+    small = {"trials": 4, "width": 10, "height": 10, "max_steps": 200}
+    plain = train(learner, TrainingConfig(**small, eval_scenes=0))  # type: ignore[arg-type]
+    seen: list[EvaluationRecord] = []
+    evaluated = train(
+        learner,  # type: ignore[arg-type]
+        TrainingConfig(**small, eval_scenes=2, eval_dense=2, eval_every=3),
+        on_evaluation=seen.append,
+    )
+    assert plain.evaluations == []
+    assert [e.trial for e in evaluated.evaluations] == [0, 1, 2, 3, 4]
+    assert seen == evaluated.evaluations
+    # Every trial after a checkpoint chose and learned as without it: the tables, the
+    # schedule's step counter and (through the epsilon-greedy choices) the RNG are untouched.
+    assert evaluated.records == plain.records
+    assert evaluated.steps_done == plain.steps_done
+    a, b = plain.tables.arrays(), evaluated.tables.arrays()
+    assert a.keys() == b.keys()
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    first = evaluated.evaluations[0]
+    assert first.scenes == 2 and first.learner == learner
+    assert 0.0 <= first.coverage <= 1.0 and first.reward_min <= first.reward
+
+
+def test_evaluation_checkpoints_and_held_out_scenes() -> None:
+    points = evaluation_checkpoints(1800, dense=30, every=100)
+    assert points[:31] == list(range(31)) and points[31:] == list(range(100, 1801, 100))
+    assert len(points) == 49
+    assert evaluation_checkpoints(5, dense=2, every=10) == [0, 1, 2, 5]
+    assert evaluation_checkpoints(3, dense=30, every=100) == [0, 1, 2, 3]
+    training = {trial_scene_seed(seed, t) for seed in range(5) for t in range(100_000)}
+    held_out = {eval_scene_seed(seed, i) for seed in range(5) for i in range(1000)}
+    assert not training & held_out and len(held_out) == 5000
+    with pytest.raises(ValueError, match="eval_scenes"):
+        TrainingConfig(eval_scenes=-1)
+    with pytest.raises(ValueError, match="eval_every"):
+        TrainingConfig(eval_every=0)
+
+
+def _curve(points: list[tuple[int, float]]) -> list[EvaluationRecord]:
+    return [EvaluationRecord(t, "maxq", 1, r, r, 0.0, 1.0, 0.0, 1, 0, 0, 0) for t, r in points]
+
+
+def test_settled_trial_reads_reached_and_stays() -> None:
+    # Final level: the mean of the checkpoints after 90 % of the 100 trials, (100 + 100) / 2.
+    curve = _curve([(0, -10.0), (1, 96.0), (2, 50.0), (3, 95.0), (10, 99.0), (95, 100), (100, 100)])
+    s = settled_trial(curve, 100)
+    assert s.final == 100.0 and s.threshold == pytest.approx(95.0)
+    assert (s.reached, s.settled, s.before) == (1, 3, 2)
+    # A negative final level: the threshold lies 5 % of |F| below it, not above.
+    s = settled_trial(_curve([(0, -5000.0), (1, -1040.0), (2, -1000.0)]), 2)
+    assert s.threshold == pytest.approx(-1050.0) and (s.reached, s.settled) == (1, 1)
+    # A curve that ends below its own final level never settles.
+    s = settled_trial(_curve([(0, 0.0), (95, 100.0), (100, 50.0)]), 100)
+    assert s.final == 75.0 and s.reached == 95 and s.settled is None
+    with pytest.raises(ValueError):
+        settled_trial([], 10)
 
 
 def test_training_config_is_checked() -> None:
@@ -116,6 +182,12 @@ def test_train_command_writes_policy_curves_and_png(tmp_path: Path) -> None:
             "120",
             "--jobs",
             "1",
+            "--eval-scenes",
+            "2",
+            "--eval-every",
+            "2",
+            "--eval-dense",
+            "1",
             "--out",
             str(out),
             "--json",
@@ -127,6 +199,14 @@ def test_train_command_writes_policy_curves_and_png(tmp_path: Path) -> None:
     assert set(policy.tables) == {"maxq", "flat"}
     assert (tmp_path / "policy-curves.csv").read_text().count("\n") == 1 + 2 * 3
     assert (tmp_path / "policy-curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # Checkpoints after 0, 1, 2 and 3 trials, per learner.
+    evaluations = (tmp_path / "policy-eval.csv").read_text().splitlines()
+    assert evaluations[0].startswith("trial,learner,scenes,reward")
+    assert len(evaluations) == 1 + 2 * 4
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["meta"]["eval_scenes"] == 2
+    assert set(summary["learners"]["flat"]["evaluation"]) >= {"final", "threshold", "settled"}
+    assert "Greedy evaluation on 2 held-out scenes" in result.output
     assert "40,320" in result.output  # flat Q's table size, printed
 
 
