@@ -11,10 +11,13 @@ Q-learning) or ``FrontierBrain`` (nearest-frontier exploration); the controller 
 brain the same situation, the same rules and the same rewards.
 
 Exploration target (NUR). With ``explorer="direction"`` the controller computes the four
-region utilities of eqs. (7)–(10) and takes, in the best region D_E (or the one the operator
-chose), the reachable cell of interest with the cheapest plan (``pick="nearest"``; ``"value"``
-takes the one of highest ω·λ·δ). The target holds until it is resolved (visited, or faced
-and classified) or turns out unreachable; then a new one is chosen. Navigate follows the
+region utilities of eqs. (7)–(10) and, by default (``pick="biased"``), takes the nearest
+reachable cell of interest; among equally near ones the best region D_E wins when it leads
+the others and does not make the robot give up a forward move, else the search order of
+nearest-frontier decides (``Controller``). A direction the operator chose is followed
+outright. ``pick="nearest"`` takes D_E's nearest cell, ``"value"`` its cell of highest
+ω·λ·δ. The target is re-chosen at every decision (``sticky`` keeps it until it is resolved
+— visited, or faced and classified — or turns out unreachable). Navigate follows the
 planner's next step towards it: the planner gives D_E's next cell, the learned policy the
 primitive.
 """
@@ -117,13 +120,18 @@ class Controller:
     early, random trials explore instead of ending at once. ``stuck_after``: consecutive
     slips that count as stuck, 2 — one slip is the rubble's 15 % chance, two in a row (2 %)
     means the robot needs help. ``pick``: how NUR picks its target — ``"biased"`` (default):
-    the nearest cell of interest, where D_E's region (eqs. 7–10) wins ties and any plan at
-    most ``slack`` steps longer; ``"nearest"``: the nearest cell of D_E's region;
-    ``"value"``: its cell of highest ω·λ·δ. ``sticky``: keep a target until it is resolved
-    (default off: re-choose at every decision, as new cells come into view).
-    ``ambiguity``: two best region utilities within this share of each other are a tie the
-    operator may break, 0.05. ``autonomous_tag_p``: in autonomous mode, an uncertain victim
-    is tagged at or above this ``p``, 0.5 (the middle of the uncertain band), else dismissed.
+    the nearest cell of interest, where D_E's region (eqs. 7–10) wins ties — its cell of
+    highest ω·λ·δ when that plan is at most ``slack`` steps longer (0) — except that a plan
+    that starts forward is not given up for one that starts with a turn or a backward move
+    (``keep_forward``, default on), and that D_E decides only when u_(D_E) exceeds the
+    runner-up by more than the share ``decisive`` (default 0: any strict lead); otherwise
+    the tie goes by the search order, as in nearest-frontier. ``"nearest"``: the
+    nearest cell of D_E's region; ``"value"``: its cell of highest ω·λ·δ. ``sticky``: keep
+    a target until it is resolved (default off: re-choose at every decision, as new cells
+    come into view). ``ambiguity``: two best region utilities within this share of each
+    other are a tie the operator may break, 0.05. ``autonomous_tag_p``: in autonomous
+    mode, an uncertain victim is tagged at or above this ``p``, 0.5 (the middle of the
+    uncertain band), else dismissed.
     """
 
     def __init__(
@@ -149,6 +157,8 @@ class Controller:
         refuse_early_exit: bool = False,
         stuck_after: int = 2,
         ambiguity: float = 0.05,
+        decisive: float = 0.0,
+        keep_forward: bool = True,
         autonomous_tag_p: float = 0.5,
         seed: int = 0,
     ) -> None:
@@ -158,6 +168,8 @@ class Controller:
             raise ValueError(f"stuck_after = {stuck_after!r}: must be at least 1")
         if not 0.0 <= ambiguity < 1.0:
             raise ValueError(f"ambiguity = {ambiguity!r}: must lie in [0, 1)")
+        if not 0.0 <= decisive <= 1.0:
+            raise ValueError(f"decisive = {decisive!r}: must lie in [0, 1]")
         self.belief = BeliefMap(width, height, cell_m=cell_m, terrain=terrain)
         self.victim_params = victim_params or VictimParams()
         if not 0.0 <= autonomous_tag_p <= 1.0:
@@ -190,6 +202,8 @@ class Controller:
         self.refused_exits = 0
         self.stuck_after = stuck_after
         self.ambiguity = ambiguity
+        self.decisive = decisive
+        self.keep_forward = keep_forward
         self.autonomous_tag_p = autonomous_tag_p
 
         self.pose: Pose | None = None
@@ -627,10 +641,27 @@ class Controller:
                     exclude=self._excluded,
                 )
             if self.pick == "biased" and self._operator_direction is None:
-                # D_E breaks near-ties of travel: its region's nearest cell when that plan is
-                # at most `slack` steps longer than the nearest cell of interest anywhere.
+                # D_E breaks ties of travel: its region's best cell (ω·λ·δ) when that plan is
+                # at most `slack` steps longer than the nearest cell of interest anywhere —
+                # unless D_E does not lead by the `decisive` margin (then it says nothing),
+                # or the nearest plan goes straight on and D_E's would not (with targets
+                # re-chosen at every step only the first primitive counts, and leaving a
+                # forward move was where D_E's ties cost steps; `keep_forward`).
                 nearest = nearest_frontier_plan(grid, pose, exclude=self._excluded)
-                if nearest is not None and (plan is None or plan.cost > nearest.cost + self.slack):
+                decides = ranked[0] > 0 and ranked[1] < ranked[0] * (1 - self.decisive)
+                turns_off = (
+                    self.keep_forward
+                    and plan is not None
+                    and nearest is not None
+                    and nearest.action is Action.FORWARD
+                    and plan.action is not Action.FORWARD
+                )
+                if nearest is not None and (
+                    plan is None
+                    or not decides
+                    or turns_off
+                    or plan.cost > nearest.cost + self.slack
+                ):
                     plan = nearest
             if commit:
                 self.utility = utility

@@ -9,6 +9,7 @@ import pytest
 
 from robot_bridge.types import Action, MoveResult
 from server.deliberation.baselines.nearest_frontier import FrontierBrain
+from server.deliberation.cells import CellBelief
 from server.deliberation.controller import Controller, PromptError
 from server.deliberation.decisions import (
     ActionDecision,
@@ -188,6 +189,8 @@ def test_bad_settings_are_refused() -> None:
         Controller(8, 8, cell_m=0.9, pick="closest")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="stuck_after"):
         Controller(8, 8, cell_m=0.9, stuck_after=0)
+    with pytest.raises(ValueError, match="decisive"):
+        Controller(8, 8, cell_m=0.9, decisive=1.5)
     with pytest.raises(ValueError, match="weights"):
         Controller(8, 8, cell_m=0.9).set_weights((1, 1, 1))  # type: ignore[arg-type]
 
@@ -289,3 +292,60 @@ def test_the_simulated_operator_gets_moving_once_its_goal_is_faced() -> None:
             pose.heading.right() if action is Action.ROTATE_RIGHT else pose.heading.left()
         )
     assert actions[-1] in (Action.FORWARD, Action.BACKWARD), actions
+
+
+def _fork(
+    west_unknown: int, east_unknown: int, heading: Heading = Heading.N, **kwargs: object
+) -> Controller:
+    """A robot facing a wall in a one-row corridor: the nearest cell of interest is the open
+    cell to its west or to its east, two steps each (turn, forward); the search order (left
+    before right) takes the west one. Beyond each lie ``*_unknown`` unknown cells, which
+    make that region's utility."""
+    width = 1 + west_unknown + 3 + east_unknown
+    x = 1 + west_unknown + 1
+    grid = np.full((3, width), CellBelief.NON_CLIMBABLE, dtype=np.uint8)
+    grid[1, x - 1 - west_unknown : x - 1] = CellBelief.UNKNOWN
+    grid[1, x + 2 : x + 2 + east_unknown] = CellBelief.UNKNOWN
+    grid[1, (x - 1, x + 1)] = CellBelief.OPEN_UNVISITED
+    grid[1, x] = CellBelief.OPEN_VISITED
+    controller = Controller(width, 3, cell_m=0.9, **kwargs)  # type: ignore[arg-type]
+    controller.belief.grid[:] = grid
+    controller.pose = Pose(x, 1, heading)
+    return controller
+
+
+def test_a_decisive_direction_chooses_the_target_a_near_tie_does_not() -> None:
+    """D_E (eq. 7) breaks a tie of travel only when its region clearly leads: a tie or
+    near-tie of the region utilities leaves the target to the search order (west, left
+    before right), a clear lead turns the robot towards D_E (east). Larger weights make the
+    utilities diverge, so the operator's say grows with them."""
+    cases = (
+        (4, dict(), False),  # tied utilities (D_E is east, first of the tied in N, E, S, W)
+        (9, dict(), True),  # east leads by 39 %
+        (5, dict(decisive=0.1), True),  # east leads by 14 %: decisive at a 10 % margin,
+        (5, dict(decisive=0.2), False),  # not at 20 %
+    )
+    for east, settings, decisive in cases:
+        controller = _fork(4, east, **settings)
+        controller.suggestion()
+        utility, pose, plan = controller.utility, controller.pose, controller.plan
+        assert utility is not None and pose is not None and plan is not None
+        assert utility.direction is Heading.E
+        lead = 1 - utility.utilities[Heading.W] / utility.utilities[Heading.E]
+        assert (lead > controller.decisive) is decisive, (east, settings, lead)
+        assert controller.target == ((pose.x + 1, 1) if decisive else (pose.x - 1, 1))
+        assert plan.cost == 2  # either way: a turn and a move
+
+
+def test_a_forward_move_is_not_given_up_for_the_direction() -> None:
+    """Facing east, the open cell ahead (forward) and the one behind (backward) are one step
+    each; D_E is west. The robot goes on forward rather than back: D_E decides ties only
+    between plans that do not give up a forward move (``keep_forward``, default)."""
+    for keep_forward, ahead in ((True, True), (False, False)):
+        controller = _fork(9, 4, Heading.E, keep_forward=keep_forward)
+        controller.suggestion()
+        utility, pose, plan = controller.utility, controller.pose, controller.plan
+        assert utility is not None and pose is not None and plan is not None
+        assert utility.direction is Heading.W
+        assert controller.target == (pose.x + 1 if ahead else pose.x - 1, 1)
+        assert plan.action is (Action.FORWARD if ahead else Action.BACKWARD)
