@@ -69,8 +69,9 @@ class TrainingConfig:
     needed there; after that the learning rate is at its floor (0.05) and a checkpoint
     every 100 trials shows whether the greedy policy holds. A checkpoint costs about as
     much as ``eval_scenes`` trials, so 1,800 trials add 49 checkpoints, ~300 evaluation
-    episodes (+16 % run time) — 6 scenes, each start of the generator used twice, keep
-    one bad scene from deciding the mean while staying within that budget.
+    episodes (17–20 % more simulated steps than training, measured) — 6 scenes, each start
+    of the generator used twice, keep one bad scene from deciding the mean within that
+    budget.
     """
 
     trials: int = 1800
