@@ -12,8 +12,9 @@ from __future__ import annotations
 import csv
 import json
 import os
+from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict
+from dataclasses import asdict, fields
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Annotated, Any
@@ -59,26 +60,22 @@ def _train_worker(args: tuple[str, TrainingConfig, Any]) -> TrainingRun:
     return train(learner, config, progress=progress)  # type: ignore[arg-type]
 
 
+def _write_rows(path: Path, record_type: type, records: Iterable[Any]) -> None:
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=[field.name for field in fields(record_type)])
+        writer.writeheader()
+        for record in records:
+            writer.writerow(asdict(record))
+
+
 def write_curves_csv(path: Path, runs: list[TrainingRun]) -> None:
     """One row per learner and trial."""
-    fields = list(TrialRecord.__dataclass_fields__)
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=fields)
-        writer.writeheader()
-        for run in runs:
-            for record in run.records:
-                writer.writerow(asdict(record))
+    _write_rows(path, TrialRecord, (record for run in runs for record in run.records))
 
 
 def write_eval_csv(path: Path, runs: list[TrainingRun]) -> None:
     """One row per learner and evaluation checkpoint."""
-    fields = list(EvaluationRecord.__dataclass_fields__)
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=fields)
-        writer.writeheader()
-        for run in runs:
-            for record in run.evaluations:
-                writer.writerow(asdict(record))
+    _write_rows(path, EvaluationRecord, (record for run in runs for record in run.evaluations))
 
 
 def write_curves_png(path: Path, runs: list[TrainingRun], *, window: int = WINDOW) -> None:

@@ -287,27 +287,8 @@ def evaluate(
     results: list[EpisodeResult] = []
     for i, scene in enumerate(scenes):
         agent = _agent(learner, frozen, schedule=None, rng=np.random.default_rng(i), learning=False)
-        controller = Controller(
-            scene.width,
-            scene.height,
-            cell_m=scene.cell_m,
-            brain=agent,
-            mode=Mode.SEMI_AUTO,
-            judge=SceneJudge(scene),
-            shield=False,
-            refuse_early_exit=False,
-            seed=i,
-        )
-        results.append(
-            run_episode(
-                scene,
-                i % len(scene.starts),
-                controller,
-                seed=i,
-                max_steps=config.max_steps,
-                points=False,
-            )
-        )
+        start = i % len(scene.starts)
+        results.append(run_trial(scene, start, agent, config, seed=i, refuse_early_exit=False))
     n = len(results)
     return EvaluationRecord(
         trial=trial,
@@ -326,9 +307,16 @@ def evaluate(
 
 
 def run_trial(
-    scene: Scene, start: int, agent: Brain, config: TrainingConfig, *, seed: int
+    scene: Scene,
+    start: int,
+    agent: Brain,
+    config: TrainingConfig,
+    *,
+    seed: int,
+    refuse_early_exit: bool = True,
 ) -> EpisodeResult:
-    """One training trial: semi-autonomous, unshielded, judged by the scene's truth."""
+    """One training trial: semi-autonomous, unshielded, judged by the scene's truth
+    (``refuse_early_exit=False``: an evaluation run, where an exit ends it)."""
     controller = Controller(
         scene.width,
         scene.height,
@@ -337,7 +325,7 @@ def run_trial(
         mode=Mode.SEMI_AUTO,
         judge=SceneJudge(scene),
         shield=False,
-        refuse_early_exit=True,
+        refuse_early_exit=refuse_early_exit,
         seed=seed,
     )
     return run_episode(
