@@ -12,14 +12,15 @@ brain the same situation, the same rules and the same rewards.
 
 Exploration target (NUR). With ``explorer="direction"`` the controller computes the four
 region utilities of eqs. (7)–(10) and, by default (``pick="biased"``), takes the nearest
-reachable cell of interest; among equally near ones the best region D_E wins when it leads
-the others and does not make the robot give up a forward move, else the search order of
-nearest-frontier decides (``Controller``). A direction the operator chose is followed
-outright. ``pick="nearest"`` takes D_E's nearest cell, ``"value"`` its cell of highest
-ω·λ·δ. The target is re-chosen at every decision (``sticky`` keeps it until it is resolved
-— visited, or faced and classified — or turns out unreachable). Navigate follows the
-planner's next step towards it: the planner gives D_E's next cell, the learned policy the
-primitive.
+reachable cell of interest; among equally near ones the most isolated goes first (the one
+with the fewest cells of interest around it, which the robot would otherwise leave behind),
+then the best region D_E wins when it leads the others and does not make the robot give up a
+forward move, else the search order of nearest-frontier decides (``Controller``). A
+direction the operator chose is followed outright. ``pick="nearest"`` takes D_E's nearest
+cell, ``"value"`` its cell of highest ω·λ·δ. The target is re-chosen at every decision
+(``sticky`` keeps it until it is resolved — visited, or faced and classified — or turns out
+unreachable). Navigate follows the planner's next step towards it: the planner gives D_E's
+next cell, the learned policy the primitive.
 """
 
 from __future__ import annotations
@@ -51,6 +52,8 @@ from server.deliberation.exploration import (
 from server.deliberation.frontier import (
     Plan,
     TargetKind,
+    interest_around,
+    isolated_nearest_plan,
     nearest_frontier_plan,
     plan_to,
     plan_toward_region,
@@ -125,7 +128,12 @@ class Controller:
     that starts forward is not given up for one that starts with a turn or a backward move
     (``keep_forward``, default on), and that D_E decides only when u_(D_E) exceeds the
     runner-up by more than the share ``decisive`` (default 0: any strict lead); otherwise
-    the tie goes by the search order, as in nearest-frontier. ``"nearest"``: the
+    the tie goes by the search order, as in nearest-frontier. Before D_E, ``isolated_first``
+    (default on) gives the tie to the nearest cell with the fewest cells of interest among
+    its 8 neighbours (``frontier.isolated_nearest_plan``): a cell nearly enclosed by
+    explored ones is one the robot would otherwise leave behind and come back for, which is
+    where nearest-frontier loses most steps (−47 ± 4 steps against it on 30 unseen generated
+    scenes × starts; ``docs/benchmarks.md``). ``"nearest"``: the
     nearest cell of D_E's region; ``"value"``: its cell of highest ω·λ·δ. ``sticky``: keep
     a target until it is resolved (default off: re-choose at every decision, as new cells
     come into view). ``ambiguity``: two best region utilities within this share of each
@@ -159,6 +167,7 @@ class Controller:
         ambiguity: float = 0.05,
         decisive: float = 0.0,
         keep_forward: bool = True,
+        isolated_first: bool = True,
         autonomous_tag_p: float = 0.5,
         seed: int = 0,
     ) -> None:
@@ -204,6 +213,7 @@ class Controller:
         self.ambiguity = ambiguity
         self.decisive = decisive
         self.keep_forward = keep_forward
+        self.isolated_first = isolated_first
         self.autonomous_tag_p = autonomous_tag_p
 
         self.pose: Pose | None = None
@@ -663,6 +673,21 @@ class Controller:
                     or plan.cost > nearest.cost + self.slack
                 ):
                     plan = nearest
+                if self.isolated_first and plan is not None:
+                    # Of the nearest cells, one the robot would leave behind goes first
+                    # (`isolated_nearest_plan`); D_E's region, then the search order, break
+                    # the ties that are left.
+                    isolated = isolated_nearest_plan(
+                        grid,
+                        pose,
+                        exclude=self._excluded,
+                        prefer=utility.region_mask(direction) if decides and direction else None,
+                    )
+                    if isolated is not None:
+                        around = interest_around(grid)
+                        (px, py), (ix, iy) = plan.target.cell, isolated.target.cell
+                        if around[iy, ix] < around[py, px]:
+                            plan = isolated
             if commit:
                 self.utility = utility
                 self._ambiguous = ambiguous

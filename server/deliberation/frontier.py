@@ -38,7 +38,7 @@ from scipy.sparse import csr_array
 from scipy.sparse.csgraph import breadth_first_order
 
 from robot_bridge.types import Action
-from server.deliberation.cells import PASSABLE, CellBelief, check_grid
+from server.deliberation.cells import CELLS_OF_INTEREST, PASSABLE, CellBelief, check_grid
 from server.deliberation.exploration import ExplorationUtility
 from sim.geometry import Heading, Pose
 
@@ -47,6 +47,8 @@ __all__ = [
     "Plan",
     "Target",
     "TargetKind",
+    "interest_around",
+    "isolated_nearest_plan",
     "nearest_frontier_plan",
     "plan_to",
     "plan_toward_region",
@@ -499,25 +501,7 @@ def plan_toward_region(
         order += [h for h in utility.ranked(prefer=first) if h != first]
 
     search = _Search(grid, pose, allow_backward)
-    cost = search.costs()  # [heading, y, x] of the padded grid
-    enter_cost = cost[:, 1:-1, 1:-1].min(axis=0)
-    face_cost = np.full(grid.shape, np.inf)
-    for heading in Heading:
-        # Facing (x, y) with `heading` means standing in (x - dx, y - dy).
-        stand = cost[
-            heading,
-            1 - heading.dy : cost.shape[1] - 1 - heading.dy,
-            1 - heading.dx : cost.shape[2] - 1 - heading.dx,
-        ]
-        np.minimum(face_cost, stand, out=face_cost)
-    resolve_cost = np.where(
-        _ENTER_TO_RESOLVE[grid], enter_cost, np.where(_FACE_TO_RESOLVE[grid], face_cost, np.inf)
-    )
-    resolve_cost[pose.y, pose.x] = np.inf
-    for cell in exclude:
-        x, y = _inside(search, cell, "an excluded")
-        resolve_cost[y, x] = np.inf
-
+    resolve_cost = _resolve_costs(search, grid, pose, exclude)
     for region in order:
         candidates = (utility.regions == region) & (utility.cell_values > 0)
         candidates &= np.isfinite(resolve_cost)
@@ -537,6 +521,96 @@ def plan_toward_region(
         row, column = np.unravel_index(int(np.argmin(key)), key.shape)  # north, then west
         return _plan_from_tree(search, grid, (int(column), int(row)), region)
     return None
+
+
+def _resolve_costs(
+    search: _Search, grid: np.ndarray, pose: Pose, exclude: Collection[Cell]
+) -> np.ndarray:
+    """The steps of the shortest plan that resolves each cell of the grid (``[y, x]``):
+    entering an open or climbable unvisited cell, facing an unknown or unknown-obstacle one;
+    ``inf`` for the robot's own cell, ``exclude`` and every cell nothing resolves."""
+    cost = search.costs()  # [heading, y, x] of the padded grid
+    enter_cost = cost[:, 1:-1, 1:-1].min(axis=0)
+    face_cost = np.full(grid.shape, np.inf)
+    for heading in Heading:
+        # Facing (x, y) with `heading` means standing in (x - dx, y - dy).
+        stand = cost[
+            heading,
+            1 - heading.dy : cost.shape[1] - 1 - heading.dy,
+            1 - heading.dx : cost.shape[2] - 1 - heading.dx,
+        ]
+        np.minimum(face_cost, stand, out=face_cost)
+    resolve_cost = np.where(
+        _ENTER_TO_RESOLVE[grid], enter_cost, np.where(_FACE_TO_RESOLVE[grid], face_cost, np.inf)
+    )
+    resolve_cost[pose.y, pose.x] = np.inf
+    for cell in exclude:
+        x, y = _inside(search, cell, "an excluded")
+        resolve_cost[y, x] = np.inf
+    return resolve_cost
+
+
+def interest_around(grid: np.ndarray) -> np.ndarray:
+    """For every cell (``[y, x]``), how many of its 8 neighbours are cells of interest
+    (unknown, unknown obstacle, open or climbable unvisited); cells beyond the grid count
+    as none."""
+    check_grid(grid)
+    interest = np.pad(CELLS_OF_INTEREST[grid].astype(np.int8), 1)
+    rows, cols = grid.shape
+    around = np.zeros(grid.shape, dtype=np.int8)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy or dx:
+                around += interest[1 + dy : 1 + dy + rows, 1 + dx : 1 + dx + cols]
+    return around
+
+
+def isolated_nearest_plan(
+    grid: np.ndarray,
+    pose: Pose,
+    *,
+    allow_backward: bool = True,
+    exclude: Collection[Cell] = (),
+    prefer: np.ndarray | None = None,
+) -> Plan | None:
+    """The plan to the most isolated of the nearest cells of interest.
+
+    Of the cells of interest whose plan is as short as the shortest one, it takes those
+    with the fewest cells of interest among their 8 neighbours (``interest_around``). A
+    cell that is nearly surrounded by explored cells is one the robot would otherwise leave
+    behind and have to come back for; a cell with much left around it will be passed again
+    anyway. Among those it takes the ones in the ``prefer`` mask (``[y, x]``) when there
+    are any, then the plan that is first in the search order (forward < left < right <
+    backward), as in ``nearest_frontier_plan``. ``None`` when no cell of interest can be
+    resolved; ``exclude`` as there.
+    """
+    search = _Search(grid, pose, allow_backward)
+    resolve_cost = _resolve_costs(search, grid, pose, exclude)
+    reachable = np.isfinite(resolve_cost)
+    if not reachable.any():
+        return None
+    nearest = reachable & (resolve_cost == resolve_cost[reachable].min())
+    around = interest_around(grid)
+    cells = nearest & (around == around[nearest].min())
+    if prefer is not None:
+        if prefer.shape != grid.shape:
+            raise ValueError(
+                f"prefer has the shape {prefer.shape}, the grid {grid.shape}: give one flag "
+                "per cell of the grid"
+            )
+        if (cells & prefer).any():
+            cells &= prefer
+    ys, xs = np.nonzero(cells)
+    chosen = [(int(x), int(y)) for x, y in zip(xs, ys, strict=True)]
+    plan = plan_to(
+        grid,
+        pose,
+        enter=[c for c in chosen if _ENTER_TO_RESOLVE[grid[c[1], c[0]]]],
+        face=[c for c in chosen if not _ENTER_TO_RESOLVE[grid[c[1], c[0]]]],
+        allow_backward=allow_backward,
+    )
+    assert plan is not None, "the cells were chosen for their finite cost"
+    return plan
 
 
 def _plan_from_tree(search: _Search, grid: np.ndarray, cell: Cell, region: Heading) -> Plan:

@@ -349,3 +349,18 @@ def test_a_forward_move_is_not_given_up_for_the_direction() -> None:
         assert utility.direction is Heading.W
         assert controller.target == (pose.x + 1 if ahead else pose.x - 1, 1)
         assert plan.action is (Action.FORWARD if ahead else Action.BACKWARD)
+
+
+def test_a_cell_left_behind_goes_before_the_direction() -> None:
+    """West of the robot an open cell with nothing beyond it, east one with nine unknown
+    cells beyond: both two steps away, and D_E is east. The west cell goes first
+    (``isolated_first``, default): otherwise the robot would have to come back for it. With
+    ``isolated_first=False`` D_E decides and the robot turns east."""
+    for isolated_first, west in ((True, True), (False, False)):
+        controller = _fork(0, 9, isolated_first=isolated_first)
+        controller.suggestion()
+        utility, pose, plan = controller.utility, controller.pose, controller.plan
+        assert utility is not None and pose is not None and plan is not None
+        assert utility.direction is Heading.E
+        assert controller.target == (pose.x - 1 if west else pose.x + 1, 1)
+        assert plan.cost == 2

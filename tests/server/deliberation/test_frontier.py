@@ -19,6 +19,8 @@ from server.deliberation.frontier import (
     Plan,
     Target,
     TargetKind,
+    interest_around,
+    isolated_nearest_plan,
     nearest_frontier_plan,
     plan_to,
     plan_toward_region,
@@ -219,6 +221,98 @@ def test_nearest_frontier_skips_excluded_cells_and_the_robots_own_cell():
     own = explored(1, 3)
     own[0, 1] = B.UNKNOWN  # the robot stands on it: nothing to face
     assert nearest_frontier_plan(own, Pose(1, 0, E)) is None
+
+
+# -- isolated_nearest_plan ----------------------------------------------------------------------
+
+
+def test_interest_around_counts_the_eight_neighbours_of_interest():
+    grid = explored(3, 4)
+    grid[0, 0] = B.UNKNOWN
+    grid[1, 1] = B.OPEN_UNVISITED
+    grid[2, 3] = B.UNKNOWN_OBSTACLE
+    grid[0, 3] = B.NON_CLIMBABLE  # explored: not of interest
+    expected = np.array(
+        [
+            [1, 2, 1, 0],
+            [2, 1, 2, 1],
+            [1, 1, 2, 0],
+        ]
+    )
+    assert interest_around(grid).tolist() == expected.tolist()
+
+
+def isolated_corridor() -> np.ndarray:
+    """A robot at (2, 2) facing east. Ahead (F, one step) an open unvisited cell with two
+    more above and below it; behind (B, one step) one whose neighbours are all explored."""
+    grid = explored(5, 5)
+    grid[:, 4] = B.NON_CLIMBABLE
+    grid[(1, 2, 3), 3] = B.OPEN_UNVISITED
+    grid[2, 1] = B.OPEN_UNVISITED
+    return grid
+
+
+def test_the_most_isolated_of_the_nearest_cells_goes_first():
+    grid = isolated_corridor()
+    pose = Pose(2, 2, E)
+    # Nearest-frontier: both are one step away; forward comes first in the search order.
+    assert nearest_frontier_plan(grid, pose) == Plan(
+        Target((3, 2), TargetKind.ENTER), (F,), Pose(3, 2, E)
+    )
+    # (1, 2) has nothing of interest around it, (3, 2) has two cells: back up first.
+    assert interest_around(grid)[2, 1] == 0 and interest_around(grid)[2, 3] == 2
+    plan = isolated_nearest_plan(grid, pose)
+    assert plan == Plan(Target((1, 2), TargetKind.ENTER), (BK,), Pose(1, 2, E))
+    # Isolation only breaks ties of travel: a nearer cell still goes first.
+    grid[2, 1] = B.OPEN_VISITED
+    grid[0, 0] = B.OPEN_UNVISITED  # isolated, but four steps away
+    plan = isolated_nearest_plan(grid, pose)
+    assert plan is not None and plan.target.cell == (3, 2) and plan.cost == 1
+
+
+def test_the_preferred_cells_break_the_ties_that_are_left():
+    grid = explored(3, 5)
+    grid[1, (0, 4)] = B.OPEN_UNVISITED  # two steps each from (2, 1) facing north, isolated
+    pose = Pose(2, 1, N)
+    plan = isolated_nearest_plan(grid, pose)
+    assert plan is not None and plan.target.cell == (0, 1)  # left before right
+    assert plan.actions == (L, F, F)
+    prefer = np.zeros(grid.shape, dtype=bool)
+    prefer[:, 3:] = True
+    plan = isolated_nearest_plan(grid, pose, prefer=prefer)
+    # L B B and R F F are both three steps; left comes first.
+    assert plan is not None and plan.target.cell == (4, 1) and plan.actions == (L, BK, BK)
+    prefer[:] = False  # no nearest cell in it: the mask says nothing
+    assert isolated_nearest_plan(grid, pose, prefer=prefer) == isolated_nearest_plan(grid, pose)
+    with pytest.raises(ValueError, match="one flag per cell"):
+        isolated_nearest_plan(grid, pose, prefer=np.zeros((2, 2), dtype=bool))
+
+
+def test_isolated_nearest_plan_none_when_explored_and_skips_excluded_cells():
+    assert isolated_nearest_plan(explored(4, 4), Pose(1, 1, N)) is None
+    grid = isolated_corridor()
+    plan = isolated_nearest_plan(grid, Pose(2, 2, E), exclude=[(1, 2)])
+    assert plan is not None and plan.target.cell == (3, 2)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_isolated_plans_are_nearest_safe_and_most_isolated_on_random_grids(seed: int):
+    rng = np.random.default_rng(1000 + seed)
+    for _ in range(150):
+        grid, pose = random_belief(rng)
+        backward = bool(rng.random() < 0.7)
+        nearest = nearest_frontier_plan(grid, pose, allow_backward=backward)
+        plan = isolated_nearest_plan(grid, pose, allow_backward=backward)
+        assert (plan is None) == (nearest is None)
+        if plan is None or nearest is None:
+            continue
+        assert plan.cost == nearest.cost
+        assert_safe_and_resolving(grid, pose, plan)
+        around = interest_around(grid)
+        (px, py), (nx, ny) = plan.target.cell, nearest.target.cell
+        assert around[py, px] <= around[ny, nx]
+        if around[py, px] == around[ny, nx]:
+            assert plan == nearest  # same isolation: the search order decides, as there
 
 
 # -- plan_toward_region -------------------------------------------------------------------------
