@@ -31,13 +31,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from _common import report
 
-from server.deliberation.training import (
-    EvaluationRecord,
-    TrainingConfig,
-    convergence_trial,
-    settled_trial,
-    train,
-)
+from server.deliberation.convergence import convergence_trial, settled_trial
+from server.deliberation.training import EvaluationRecord, TrainingConfig, train
 
 PAPER_MAXQ_VALUES = 4288
 WINDOW = 10

@@ -24,15 +24,13 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from server.deliberation.convergence import convergence_trial, moving_average, settled_trial
 from server.deliberation.policy import Policy
 from server.deliberation.training import (
     EvaluationRecord,
     TrainingConfig,
     TrainingRun,
     TrialRecord,
-    convergence_trial,
-    moving_average,
-    settled_trial,
     train,
 )
 from server.policy_files import write_policy

@@ -13,16 +13,14 @@ from typer.testing import CliRunner
 from server.cli import app
 from server.deliberation.baselines.flat_q import FlatQTable
 from server.deliberation.controller import Controller
+from server.deliberation.convergence import convergence_trial, moving_average, settled_trial
 from server.deliberation.maxq.learner import MaxQTables
 from server.deliberation.policy import Policy, PolicyError
 from server.deliberation.training import (
     EvaluationRecord,
     TrainingConfig,
-    convergence_trial,
     eval_scene_seed,
     evaluation_checkpoints,
-    moving_average,
-    settled_trial,
     train,
     trial_scene_seed,
 )
