@@ -1,7 +1,8 @@
 """How fast the planners answer on the belief maps of half-explored scenes, single core.
 
 The controller plans every step, on scenes of 20 × 20 to 60 × 60 cells. Figures: microseconds
-per call of ``nearest_frontier_plan`` and of ``plan_toward_region`` (both picks) on the
+per call of ``nearest_frontier_plan``, ``isolated_nearest_plan`` (the controller's tie-break
+of the nearest cells) and of ``plan_toward_region`` (both picks) on the
 belief maps of generated 20 × 20 and 60 × 60 scenes, taken when a nearest-frontier explorer
 driving the simulated robot (real sensors, ``BeliefMap``) has visited half of the reachable
 cells, once from the explorer's own pose (a frontier close by) and once from the start cell
@@ -42,6 +43,7 @@ from server.deliberation.cells import PASSABLE, CellBelief  # noqa: E402
 from server.deliberation.exploration import ExplorationUtility, region_utilities  # noqa: E402
 from server.deliberation.frontier import (  # noqa: E402
     Plan,
+    isolated_nearest_plan,
     nearest_frontier_plan,
     plan_toward_region,
 )
@@ -221,12 +223,14 @@ def measure(
 ) -> tuple[dict[str, float], dict[str, float], int, int]:
     """Mean µs per call of each planner and baseline over ``snapshots``, and how many of
     their plans agree (target cell and cost) out of how many compared."""
-    times: dict[str, list[float]] = {k: [] for k in ("nf", "value", "nearest", "b_nf", "b_value")}
+    keys = ("nf", "isolated", "value", "nearest", "b_nf", "b_value")
+    times: dict[str, list[float]] = {k: [] for k in keys}
     agree = total = 0
     for grid, pose in snapshots:
         utility = region_utilities(grid, pose.x, pose.y)
         calls: dict[str, Callable[[], object]] = {
             "nf": partial(nearest_frontier_plan, grid, pose),
+            "isolated": partial(isolated_nearest_plan, grid, pose),
             "value": partial(plan_toward_region, grid, pose, utility),
             "nearest": partial(plan_toward_region, grid, pose, utility, pick="nearest"),
             "b_nf": partial(baseline_nearest, grid, pose),
@@ -243,7 +247,8 @@ def measure(
         "nearest_frontier_us": float(np.mean(times["nf"])),
         "toward_region_value_us": float(np.mean(times["value"])),
         "toward_region_nearest_us": float(np.mean(times["nearest"])),
-        "worst_us": float(max(max(times[k]) for k in ("nf", "value", "nearest"))),
+        "isolated_nearest_us": float(np.mean(times["isolated"])),
+        "worst_us": float(max(max(times[k]) for k in ("nf", "isolated", "value", "nearest"))),
     }
     old = {
         "nearest_frontier_us": float(np.mean(times["b_nf"])),
@@ -301,6 +306,7 @@ def main() -> int:
         rows.append(
             (f"{key}: toward region, nearest", new["toward_region_nearest_us"], "µs/call", target)
         )
+        rows.append((f"{key}: isolated nearest", new["isolated_nearest_us"], "µs/call", target))
     figures["plans_agreeing_with_baseline"] = {"agree": agree, "total": total}
     rows.append(("plans agreeing with the baseline", 100.0 * agree / max(total, 1), "%", "100"))
     report("planning", rows, figures=figures, baseline=baseline, json_path=args.json)

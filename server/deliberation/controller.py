@@ -132,8 +132,8 @@ class Controller:
     (default on) gives the tie to the nearest cell with the fewest cells of interest among
     its 8 neighbours (``frontier.isolated_nearest_plan``): a cell nearly enclosed by
     explored ones is one the robot would otherwise leave behind and come back for, which is
-    where nearest-frontier loses most steps (−47 ± 4 steps against it on 30 unseen generated
-    scenes × starts; ``docs/benchmarks.md``). ``"nearest"``: the
+    where nearest-frontier loses most steps (−47 ± 4 steps against it on 10 unseen generated
+    scenes × 3 starts, −43 on A, B, C; ``docs/benchmarks.md``). ``"nearest"``: the
     nearest cell of D_E's region; ``"value"``: its cell of highest ω·λ·δ. ``sticky``: keep
     a target until it is resolved (default off: re-choose at every decision, as new cells
     come into view). ``ambiguity``: two best region utilities within this share of each
