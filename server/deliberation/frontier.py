@@ -600,17 +600,23 @@ def isolated_nearest_plan(
             )
         if (cells & prefer).any():
             cells &= prefer
+    # The search that gave the costs also gives the plan: its tree is already built.
+    enter = np.zeros(search.size, dtype=bool)
+    face = np.zeros(search.size, dtype=bool)
     ys, xs = np.nonzero(cells)
-    chosen = [(int(x), int(y)) for x, y in zip(xs, ys, strict=True)]
-    plan = plan_to(
-        grid,
-        pose,
-        enter=[c for c in chosen if _ENTER_TO_RESOLVE[grid[c[1], c[0]]]],
-        face=[c for c in chosen if not _ENTER_TO_RESOLVE[grid[c[1], c[0]]]],
-        allow_backward=allow_backward,
-    )
-    assert plan is not None, "the cells were chosen for their finite cost"
-    return plan
+    for x, y in zip(xs.tolist(), ys.tolist(), strict=True):
+        if _ENTER_TO_RESOLVE[grid[y, x]]:
+            enter[list(_enter_states(search, (x, y)))] = True
+        else:
+            face[list(_face_states(search, (x, y)))] = True
+    goal = search.first_goal(enter | face)
+    assert goal is not None, "the cells were chosen for their finite cost"
+    end = search.pose(goal)
+    if enter[goal]:  # a pose that both enters and faces reports the enter, as everywhere
+        target = Target((end.x, end.y), TargetKind.ENTER)
+    else:
+        target = Target(end.ahead(), TargetKind.FACE)
+    return Plan(target, search.actions(goal), end)
 
 
 def _plan_from_tree(search: _Search, grid: np.ndarray, cell: Cell, region: Heading) -> Plan:
