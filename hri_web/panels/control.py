@@ -103,6 +103,8 @@ class ControlPanel:
             else "You are an **observer**: driving controls are disabled."
         )
         self.mode = gui.add_dropdown("Mode", MODES, initial_value=mode, disabled=not may_drive)
+        self._shown_mode = mode
+        """The console's mode as last shown: the dropdown follows changes of it only."""
         self.mode.on_update(self._mode_changed)
         w_l, w_p, w_q = weights
         self.w_l = gui.add_slider(
@@ -133,8 +135,8 @@ class ControlPanel:
             self.commands.teleop(action)
 
     def _mode_changed(self, event: Any) -> None:
-        if event.client is not None:
-            self.commands.set_mode(str(self.mode.value))
+        if event.client is not None and not self.commands.set_mode(str(self.mode.value)):
+            self.mode.value = self._shown_mode  # type: ignore[misc]  # refused: show the console's
 
     def _weights_changed(self, event: Any) -> None:
         if event.client is not None:
@@ -148,8 +150,13 @@ class ControlPanel:
             self._you = you
             self.take.visible = not you
             self.release.visible = you and self.may_drive
-        if snapshot.mode != self.mode.value and snapshot.mode in MODES:
-            self.mode.value = snapshot.mode  # type: ignore[misc]
+        # Follow changes of the console's mode, not every state: the render thread would
+        # otherwise put back the old mode between viser taking the operator's choice and
+        # `_mode_changed` reading it, and the choice would be lost.
+        if snapshot.mode != self._shown_mode and snapshot.mode in MODES:
+            self._shown_mode = snapshot.mode
+            if self.mode.value != snapshot.mode:
+                self.mode.value = snapshot.mode  # type: ignore[misc]
 
     def apply_weights(self, w_l: float, w_p: float, w_q: float) -> None:
         """Show weights set elsewhere."""
