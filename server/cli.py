@@ -180,6 +180,24 @@ def serve(
     policy: Annotated[
         Path | None, typer.Option(help="A MAXQ policy file (default: the shipped one).")
     ] = None,
+    insecure_tokens: Annotated[
+        bool | None,
+        typer.Option(
+            "--insecure-tokens",
+            help="Accept HRI_*_TOKEN values under 128 bits (a demo on this machine only).",
+        ),
+    ] = None,
+    allowed_hosts: Annotated[
+        str | None,
+        typer.Option(
+            help="Comma-separated host names the console answers to besides loopback and the "
+            "bound address (a reverse proxy's name; *.example.org for subdomains)."
+        ),
+    ] = None,
+    tls_cert: Annotated[
+        Path | None, typer.Option(help="PEM certificate: serve HTTPS/WSS (with --tls-key).")
+    ] = None,
+    tls_key: Annotated[Path | None, typer.Option(help="PEM private key of --tls-cert.")] = None,
 ) -> None:
     """Run the console: REST + WebSockets (and the viser console's port); Ctrl-C stops it."""
     import pydantic
@@ -203,12 +221,17 @@ def serve(
         "seed": seed,
         "brain": brain,
         "policy": policy,
+        "insecure_tokens": insecure_tokens,
+        "allowed_hosts": allowed_hosts,
+        "tls_cert": tls_cert,
+        "tls_key": tls_key,
     }
     try:
         settings = Settings(**{k: v for k, v in given.items() if v is not None})
     except pydantic.ValidationError as error:
         faults = "; ".join(
-            f"--{str(e['loc'][0]).replace('_', '-')}: {e['msg']}" for e in error.errors()
+            f"--{str(e['loc'][0]).replace('_', '-')}: {e['msg']}" if e["loc"] else e["msg"]
+            for e in error.errors()
         )
         raise _fail(ValueError(faults)) from None
 

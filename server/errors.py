@@ -15,6 +15,8 @@ __all__ = [
     "NotPermittedError",
     "PromptError",
     "RobotSetupError",
+    "TokenError",
+    "TooManyAttemptsError",
 ]
 
 
@@ -33,6 +35,22 @@ class AuthError(ConsoleError):
     """No token, or not one of this console's."""
 
     code = "unauthorized"
+
+
+class TokenError(ConsoleError):
+    """A configured token is unusable: too weak, or shared between roles."""
+
+    code = "bad_token_setting"
+
+
+class TooManyAttemptsError(AuthError):
+    """This client address presented too many wrong tokens lately; it must wait."""
+
+    code = "too_many_attempts"
+
+    def __init__(self, message: str, *, retry_after_s: float) -> None:
+        super().__init__(message)
+        self.retry_after_s = retry_after_s
 
 
 class NotPermittedError(ConsoleError):

@@ -90,11 +90,11 @@ def build_runtime(settings: Settings) -> Runtime:
     )
 
 
-def console_urls(host: str, port: int, tokens: Tokens) -> dict[str, str]:
-    """The ready-to-open URLs, one per role, plus the API docs."""
+def console_urls(host: str, port: int, tokens: Tokens, *, tls: bool = False) -> dict[str, str]:
+    """The ready-to-open URLs, one per role, plus the API docs (``https``/``wss`` with TLS)."""
     shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
-    base = f"http://{shown}:{port}"
-    ws = f"ws://{shown}:{port}"
+    base = f"{'https' if tls else 'http'}://{shown}:{port}"
+    ws = f"{'wss' if tls else 'ws'}://{shown}:{port}"
     return {
         "operator": f"{ws}/ws/operator?token={tokens.operator}",
         "experimenter": f"{ws}/ws/operator?token={tokens.experimenter}",
@@ -130,9 +130,19 @@ def run_server(
     """Serve until Ctrl-C; build errors of the robot surface before anything is bound.
 
     ``companions`` run beside the runtime (the viser console), ``routers`` are served beside
-    the API (the pages); ``viser_urls(host, http_port, viser_port, tokens)`` names their URLs."""
+    the API (the pages); ``viser_urls(host, http_port, viser_port, tokens)`` names their URLs.
+    A token given in the environment is never printed (its URL shows the variable's name);
+    a generated one is, since nobody could use the console without it."""
     tokens = resolve_tokens(settings)
+    shown_tokens = tokens.printable()
     load_scene(settings.scene)  # a bad scene fails here, with its file and line
+    if tokens.weak:
+        err.print(
+            "[bold yellow]warning:[/] --insecure-tokens: weak tokens accepted for "
+            f"{', '.join(tokens.weak)}; anyone who can reach "
+            f"{settings.host} may guess them. Use this on a machine of your own only",
+            highlight=False,
+        )
     if not is_loopback(settings.host) and not settings.tokens_configured:
         err.print(
             f"[bold yellow]warning:[/] serving on {settings.host}, open to the network, with "
@@ -142,16 +152,27 @@ def run_server(
         )
 
     def announce(port: int) -> None:
-        urls = console_urls(settings.host, port, tokens)
-        out.print(f"USAR HRI console on http://{settings.host}:{port}", highlight=False)
+        urls = console_urls(settings.host, port, shown_tokens, tls=settings.tls)
+        scheme = "https" if settings.tls else "http"
+        out.print(f"USAR HRI console on {scheme}://{settings.host}:{port}", highlight=False)
         for name, url in urls.items():
             out.print(f"  {name:<13}{url}", highlight=False, markup=False)
         viser_port = getattr(getattr(app.state, "runtime", None), "viser_port", None)
         if viser_urls is not None:
-            for name, url in viser_urls(settings.host, port, viser_port, tokens).items():
+            for name, url in viser_urls(settings.host, port, viser_port, shown_tokens).items():
                 out.print(f"  {name:<13}{url}", highlight=False, markup=False)
         if tokens.generated:
             out.print(f"  tokens generated for: {', '.join(tokens.generated)}", highlight=False)
+        given = [
+            role
+            for role in ("operator", "observer", "experimenter")
+            if role not in tokens.generated
+        ]
+        if given:
+            out.print(
+                f"  tokens from the environment (not shown) for: {', '.join(given)}",
+                highlight=False,
+            )
         out.print("ready; Ctrl-C stops the robot and the console", highlight=False)
         out.file.flush()
 
@@ -169,6 +190,8 @@ def run_server(
         ws_max_size=settings.max_message_bytes,
         log_level="warning",
         lifespan="on",
+        ssl_certfile=settings.tls_cert,
+        ssl_keyfile=settings.tls_key,
     )
     # uvicorn handles Ctrl-C itself (graceful shutdown, the lifespan stops the robot), then
     # raises the signal again for whoever called it: that is us, and we are done.

@@ -8,16 +8,32 @@ object is passed down.
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import ipaddress
+import math
 import secrets
+import string
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, field_validator
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic import Field, field_validator, model_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
-__all__ = ["Settings", "Tokens", "is_loopback", "resolve_tokens"]
+from server.errors import TokenError
+
+__all__ = [
+    "MIN_TOKEN_BITS",
+    "Settings",
+    "Tokens",
+    "is_loopback",
+    "resolve_tokens",
+    "token_bits",
+]
+
+MIN_TOKEN_BITS = 128
+"""The least strength a token given in the environment may have (unless ``insecure_tokens``)."""
 
 
 class Settings(BaseSettings):
@@ -60,8 +76,23 @@ class Settings(BaseSettings):
     operator_token: str | None = None
     observer_token: str | None = None
     experimenter_token: str | None = None
+    insecure_tokens: bool = False
+    """Accept tokens weaker than ``MIN_TOKEN_BITS`` (with a warning at start): for a demo on
+    this machine, never for a console others can reach."""
+    auth_max_failures: int = Field(default=10, gt=0)
+    """Wrong tokens one client address may present within ``auth_window_s``; after that its
+    attempts are refused (HTTP 429, ``Retry-After``) until the window has passed."""
+    auth_window_s: float = Field(default=60.0, gt=0)
     allowed_origins: tuple[str, ...] = ()
     """Browser origins allowed on the WebSocket besides the console's own (same host)."""
+    allowed_hosts: Annotated[tuple[str, ...], NoDecode] = ()
+    """Names the console answers to in the ``Host`` header besides the loopback names and the
+    bound address (comma-separated in ``HRI_ALLOWED_HOSTS``; ``*.example.org`` matches its
+    subdomains): a name a browser used that is not listed is refused, so DNS rebinding fails."""
+    tls_cert: Path | None = None
+    """The PEM certificate of HTTPS (with ``tls_key``): both ports then speak TLS."""
+    tls_key: Path | None = None
+    """The PEM private key of ``tls_cert``."""
 
     deadman_s: float = Field(default=0.5, gt=0)
     """Silence of the driving client after which the robot gets an explicit STOP."""
@@ -87,6 +118,43 @@ class Settings(BaseSettings):
             raise ValueError(f"speed {value!r} must be a positive factor of real time, or 'max'")
         return value
 
+    @field_validator("allowed_hosts", mode="before")
+    @classmethod
+    def _hosts_from_commas(cls, value: Any) -> Any:
+        if isinstance(value, str):
+            value = value.split(",")
+        if not isinstance(value, list | tuple):
+            return value
+        hosts = []
+        for part in value:
+            name = str(part).strip().lower()
+            if name and not _is_host_name(name):
+                raise ValueError(
+                    f"allowed host {part!r} is not a host name: give names like "
+                    "console.example.org, *.example.org or 192.168.1.4, without scheme or port"
+                )
+            if name:
+                hosts.append(name)
+        return tuple(hosts)
+
+    @model_validator(mode="after")
+    def _tls_needs_both_files(self) -> Settings:
+        if (self.tls_cert is None) != (self.tls_key is None):
+            raise ValueError(
+                "TLS needs both files: give --tls-cert CERT.pem and --tls-key KEY.pem "
+                "(HRI_TLS_CERT, HRI_TLS_KEY), or neither"
+            )
+        for name in ("tls_cert", "tls_key"):
+            path = getattr(self, name)
+            if path is not None and not path.is_file():
+                raise ValueError(f"{name} {str(path)!r} is not a file: give the PEM file's path")
+        return self
+
+    @property
+    def tls(self) -> bool:
+        """Whether the console serves HTTPS (and WSS)."""
+        return self.tls_cert is not None
+
     @property
     def move_seconds(self) -> float:
         """How long one simulated move takes (0 at ``speed=max``)."""
@@ -98,14 +166,43 @@ class Settings(BaseSettings):
         return None not in (self.operator_token, self.observer_token, self.experimenter_token)
 
 
+def _is_host_name(name: str) -> bool:
+    if name.startswith("[") and name.endswith("]"):
+        name = name[1:-1]
+    with contextlib.suppress(ValueError):
+        ipaddress.ip_address(name)
+        return True
+    labels = name.removeprefix("*.").split(".")
+    allowed = set(string.ascii_lowercase + string.digits + "-_")
+    return all(label and set(label) <= allowed for label in labels)
+
+
 @dataclass(frozen=True, slots=True)
 class Tokens:
-    """The secret of each role; ``generated`` names the ones made up at start."""
+    """The secret of each role; ``generated`` names the ones made up at start, ``weak`` the
+    given ones accepted under ``insecure_tokens``."""
 
     operator: str
     observer: str
     experimenter: str
     generated: tuple[str, ...] = ()
+    weak: tuple[str, ...] = ()
+
+    def printable(self) -> Tokens:
+        """These tokens as they may be printed: a generated one as it is (nobody else knows
+        it), a given one as the name of its variable (whoever set it knows it; a log or a
+        shared terminal must not)."""
+
+        def shown(role: str) -> str:
+            value: str = getattr(self, role)
+            return value if role in self.generated else f"$HRI_{role.upper()}_TOKEN"
+
+        return dataclasses.replace(
+            self,
+            operator=shown("operator"),
+            observer=shown("observer"),
+            experimenter=shown("experimenter"),
+        )
 
     def role_of(self, token: str | None) -> str | None:
         """The role whose token this is (constant-time comparison), or ``None``."""
@@ -118,22 +215,52 @@ class Tokens:
         return found
 
 
+def token_bits(token: str) -> float:
+    """An upper estimate of a token's strength: its length times the bits of a character drawn
+    from the kinds of character it uses (lower case, upper case, digits, punctuation)."""
+    alphabet = 0
+    for kind in (string.ascii_lowercase, string.ascii_uppercase, string.digits):
+        if any(c in kind for c in token):
+            alphabet += len(kind)
+    others = {c for c in token if c not in string.ascii_letters + string.digits}
+    if others:
+        alphabet += max(len(string.punctuation), len(others))
+    # A token of few distinct characters ("aaaa…", "abab…") counts as drawn from few.
+    alphabet = min(alphabet, len(set(token)) ** 2) if token else 0
+    return len(token) * math.log2(alphabet) if alphabet > 1 else 0.0
+
+
 def resolve_tokens(settings: Settings) -> Tokens:
-    """The tokens of ``settings``, each one that is missing generated (as Jupyter does)."""
+    """The tokens of ``settings``, each one that is missing generated (as Jupyter does).
+
+    A given token weaker than ``MIN_TOKEN_BITS`` is refused (``TokenError``) unless
+    ``settings.insecure_tokens``; then ``Tokens.weak`` names it, for a warning."""
     generated = []
     values = {}
     for role in ("operator", "observer", "experimenter"):
         value = getattr(settings, f"{role}_token")
         if not value:
-            value = secrets.token_urlsafe(18)
+            value = secrets.token_urlsafe(18)  # 144 bits
             generated.append(role)
         values[role] = value
     if len(set(values.values())) < 3:
-        raise ValueError(
+        raise TokenError(
             "HRI_OPERATOR_TOKEN, HRI_OBSERVER_TOKEN and HRI_EXPERIMENTER_TOKEN must differ: "
             "a shared token would give every role the strongest one's rights"
         )
-    return Tokens(**values, generated=tuple(generated))
+    weak = [role for role, value in values.items() if token_bits(value) < MIN_TOKEN_BITS]
+    if weak and not settings.insecure_tokens:
+        named = ", ".join(
+            f"HRI_{role.upper()}_TOKEN (about {token_bits(values[role]):.0f} bits)" for role in weak
+        )
+        raise TokenError(
+            f"too weak: {named}; at least {MIN_TOKEN_BITS} bits are needed, or anyone who "
+            "can reach the console may guess their way to the robot. Make a token with "
+            "`python3 -c 'import secrets; print(secrets.token_urlsafe(24))'`, leave the "
+            "variable unset to have one generated, or pass --insecure-tokens "
+            "(HRI_INSECURE_TOKENS=1) for a demo on this machine only"
+        )
+    return Tokens(**values, generated=tuple(generated), weak=tuple(weak))
 
 
 def is_loopback(host: str) -> bool:

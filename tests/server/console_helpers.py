@@ -50,10 +50,11 @@ COURSE = """\
 #######
 """
 
+# Each over the 128 bits a given token needs (server.settings.MIN_TOKEN_BITS).
 TOKENS = {
-    "operator_token": "operator-secret",
-    "observer_token": "observer-secret",
-    "experimenter_token": "experimenter-secret",
+    "operator_token": "operator-secret-7f3a9c2e5b8d1f4a6c0e",
+    "observer_token": "observer-secret-2b6d8f0a4c1e3a5c7e9b",
+    "experimenter_token": "experimenter-secret-9e1c3a5f7b0d2e4a6c8f",
 }
 OPERATOR, OBSERVER, EXPERIMENTER = (
     TOKENS["operator_token"],

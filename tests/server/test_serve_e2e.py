@@ -57,7 +57,9 @@ def served() -> Iterator[tuple[int, subprocess.Popen[str]]]:
             break
     assert lines and lines[-1].startswith("ready"), "".join(lines)
     text = "".join(lines)
-    assert f"ws://127.0.0.1:{port}/ws/operator?token={TOKENS['operator_token']}" in text
+    # Tokens from the environment are never printed; their URLs name the variable.
+    assert f"ws://127.0.0.1:{port}/ws/operator?token=$HRI_OPERATOR_TOKEN" in text
+    assert TOKENS["operator_token"] not in text
     assert f"http://127.0.0.1:{port}/docs" in text
     try:
         yield port, process

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pydantic
 import pytest
 
+from server.errors import TokenError
 from server.settings import Settings, is_loopback, resolve_tokens
 
 
@@ -28,18 +29,19 @@ def test_a_bad_speed_is_refused_with_its_value(speed: str) -> None:
 
 
 def test_missing_tokens_are_generated_and_given_ones_kept() -> None:
-    tokens = resolve_tokens(Settings(operator_token="op-secret"))
-    assert tokens.operator == "op-secret"
+    given = "op-secret-4f8a2c6e0b3d5f7a9c1e"
+    tokens = resolve_tokens(Settings(operator_token=given))
+    assert tokens.operator == given
     assert tokens.generated == ("observer", "experimenter")
     assert len({tokens.operator, tokens.observer, tokens.experimenter}) == 3
-    assert tokens.role_of("op-secret") == "operator"
+    assert tokens.role_of(given) == "operator"
     assert tokens.role_of(tokens.experimenter) == "experimenter"
     assert tokens.role_of("nope") is None and tokens.role_of(None) is None
     assert resolve_tokens(Settings()).observer != resolve_tokens(Settings()).observer
 
 
 def test_shared_tokens_are_refused() -> None:
-    with pytest.raises(ValueError, match="must differ"):
+    with pytest.raises(TokenError, match="must differ"):
         resolve_tokens(Settings(operator_token="x", observer_token="x", experimenter_token="y"))
 
 

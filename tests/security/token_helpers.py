@@ -1,0 +1,121 @@
+"""Helpers of the token, host and TLS tests: a console app served in-process with a clock the
+test turns, and ``hri-console serve`` in a subprocess, read until it is ready."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import AsyncIterator, Iterator
+from pathlib import Path
+from typing import Any
+
+import uvicorn
+from fastapi import FastAPI
+
+from server.api.app import create_app
+from server.api.gate import AuthLimiter
+from server.deliberation.decisions import Mode
+from tests.server.console_helpers import make_console, settings
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+class FakeClock:
+    """A monotonic clock that moves only when the test says so."""
+
+    def __init__(self) -> None:
+        self.now = 1000.0
+
+    def __call__(self) -> float:
+        return self.now
+
+    def advance(self, seconds: float) -> None:
+        self.now += seconds
+
+
+def console_app(clock: FakeClock | None = None, **overrides: Any) -> FastAPI:
+    """The console's app over a scripted runtime, its limiter on ``clock``."""
+    config = settings(**overrides)
+    limiter = AuthLimiter.from_settings(config, clock=clock) if clock else None
+    console = make_console(mode=Mode.TELEOP)
+    return create_app(config, lambda: console.runtime, auth_limiter=limiter)
+
+
+@contextlib.asynccontextmanager
+async def serving_app(app: FastAPI, **options: Any) -> AsyncIterator[int]:
+    """Serve ``app`` with uvicorn on a free loopback port; yields the port."""
+    config = uvicorn.Config(
+        app, host="127.0.0.1", port=0, log_level="warning", lifespan="on", **options
+    )
+    server = uvicorn.Server(config)
+    task = asyncio.create_task(server.serve())
+    while not server.started:
+        await asyncio.sleep(0.01)
+        if task.done():
+            task.result()
+    port = int(server.servers[0].sockets[0].getsockname()[1])
+    try:
+        yield port
+    finally:
+        server.should_exit = True
+        await asyncio.wait_for(task, 10)
+
+
+def free_port() -> int:
+    """A TCP port nobody listens on now."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+def serve_env(**variables: str) -> dict[str, str]:
+    """This process's environment without any HRI_ variable, plus ``variables``."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("HRI_")}
+    return {**env, **variables}
+
+
+def serve_command(*args: str) -> list[str]:
+    """``hri-console serve`` on free ports, the simulator at full speed, plus ``args``."""
+    return [
+        *(sys.executable, "-m", "server.cli", "serve", "--scene", "A", "--speed", "max"),
+        *("--http-port", str(free_port()), "--viser-port", str(free_port())),
+        *("--brain", "frontier", "--mode", "teleop"),
+        *args,
+    ]
+
+
+@contextlib.contextmanager
+def served(command: list[str], env: dict[str, str]) -> Iterator[tuple[str, int]]:
+    """Run ``command`` until it prints ``ready``; yields its output so far and its port."""
+    process = subprocess.Popen(
+        command,
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    assert process.stdout is not None
+    lines: list[str] = []
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            line = process.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if line.startswith("ready"):
+                break
+        text = "".join(lines)
+        assert lines and lines[-1].startswith("ready"), text
+        yield text, int(command[command.index("--http-port") + 1])
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait(10)
+        process.stdout.close()
