@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 from collections.abc import AsyncIterator, Callable, Sequence
 from typing import Protocol
 
@@ -13,6 +14,7 @@ from starlette.exceptions import HTTPException
 from starlette.routing import Route
 
 from server.api import ws
+from server.api.gate import AuthLimiter, HostCheck
 from server.api.routes import bridge, config, estop, mode, protocol, scene, status
 from server.errors import (
     AuthError,
@@ -20,6 +22,7 @@ from server.errors import (
     ControlError,
     NotPermittedError,
     RobotSetupError,
+    TooManyAttemptsError,
 )
 from server.runtime import Runtime
 from server.settings import Settings, Tokens, resolve_tokens
@@ -38,6 +41,7 @@ CompanionFactory = Callable[[Runtime, Tokens], Companion]
 """Makes a companion of the started runtime, knowing the console's tokens."""
 
 _STATUS: list[tuple[type[ConsoleError], int]] = [
+    (TooManyAttemptsError, 429),
     (AuthError, 401),
     (NotPermittedError, 403),
     (RobotSetupError, 404),
@@ -57,11 +61,13 @@ def create_app(
     tokens: Tokens | None = None,
     companions: Sequence[CompanionFactory] = (),
     routers: Sequence[APIRouter] = (),
+    auth_limiter: AuthLimiter | None = None,
 ) -> FastAPI:
     """The console's ASGI app. ``runtime_factory`` builds the runtime inside the lifespan
     (the event loop's own); the lifespan starts it and its ``companions``, and on shutdown
     stops the robot first, then the companions. ``routers`` are pages served beside the
-    API (the landing and teleop pages)."""
+    API (the landing and teleop pages). Every request passes the ``Host`` check first;
+    wrong tokens are counted by ``auth_limiter`` (by default one made from ``settings``)."""
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -88,11 +94,15 @@ def create_app(
     )
     app.state.settings = settings
     app.state.tokens = tokens or resolve_tokens(settings)
+    app.state.auth_limiter = auth_limiter or AuthLimiter.from_settings(settings)
+    app.add_middleware(HostCheck)
 
     @app.exception_handler(ConsoleError)
     async def console_error(_request: Request, error: ConsoleError) -> JSONResponse:
         status = _status_of(error)
         headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
+        if isinstance(error, TooManyAttemptsError):
+            headers = {"Retry-After": str(math.ceil(error.retry_after_s))}
         return JSONResponse({"code": error.code, "detail": str(error)}, status, headers=headers)
 
     @app.exception_handler(HTTPException)

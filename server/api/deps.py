@@ -1,19 +1,21 @@
 """What every route and endpoint depends on: the runtime, the settings, the caller's role.
 
 REST callers send their token as ``Authorization: Bearer TOKEN``; WebSocket clients as
-``?token=TOKEN`` on the URL (browsers cannot set headers on a WebSocket handshake).
+``?token=TOKEN`` on the URL (browsers cannot set headers on a WebSocket handshake); a browser
+that opened a page with ``?token=`` once sends the ``hri_token`` cookie instead (see
+``server.api.gate``, which also counts and holds back wrong tokens per address).
 """
 
 from __future__ import annotations
 
 from typing import Annotated
-from urllib.parse import urlsplit
 
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
+from server.api.gate import TOKEN_COOKIE, AuthLimiter, authenticate, origin_allowed
 from server.control import Client, Role
-from server.errors import AuthError, NotPermittedError
+from server.errors import NotPermittedError
 from server.runtime import Runtime
 from server.settings import Settings, Tokens
 
@@ -26,7 +28,11 @@ __all__ = [
     "origin_allowed",
 ]
 
-_bearer = HTTPBearer(auto_error=False, description="A role's token (operator, observer, …).")
+_bearer = HTTPBearer(
+    auto_error=False,
+    description="A role's token (operator, observer, …); a browser may send the hri_token "
+    "cookie instead, set by the landing page.",
+)
 
 
 def get_runtime(request: Request) -> Runtime:
@@ -47,15 +53,16 @@ SettingsDep = Annotated[Settings, Depends(get_settings)]
 
 def _caller(request: Request, credentials: HTTPAuthorizationCredentials | None) -> Client:
     tokens: Tokens = request.app.state.tokens
-    if credentials is None:
-        raise AuthError(
-            "no token: send 'Authorization: Bearer TOKEN' with an operator, observer or "
-            "experimenter token (printed by hri-console serve)"
-        )
-    role = tokens.role_of(credentials.credentials)
-    if role is None:
-        raise AuthError("the bearer token is not one of this console's tokens")
-    return Client(name="rest", role=Role(role), keepalive=False)
+    limiter: AuthLimiter = request.app.state.auth_limiter
+    token = credentials.credentials if credentials else request.cookies.get(TOKEN_COOKIE)
+    role = authenticate(
+        tokens,
+        limiter,
+        address=request.client.host if request.client else "unknown",
+        token=token,
+        where=f"{request.method} {request.url.path}",
+    )
+    return Client(name="rest", role=role, keepalive=False)
 
 
 def any_role(
@@ -98,23 +105,3 @@ def experimenter_role(
 AnyRole = Annotated[Client, Depends(any_role)]
 CommanderRole = Annotated[Client, Depends(commander_role)]
 ExperimenterRole = Annotated[Client, Depends(experimenter_role)]
-
-
-def origin_allowed(origin: str | None, host: str | None, settings: Settings) -> bool:
-    """Whether a WebSocket handshake's ``Origin`` may connect.
-
-    No ``Origin`` (a program, not a browser page): yes, the token decides. A browser page:
-    only one served by this console (same host and port, or the viser console's port on the
-    same host) or listed in ``allowed_origins``.
-    """
-    if origin is None:
-        return True
-    if origin in settings.allowed_origins:
-        return True
-    parts = urlsplit(origin)
-    if parts.scheme not in ("http", "https") or not parts.netloc or not host:
-        return False
-    if parts.netloc == host:
-        return True
-    hostname = urlsplit(f"//{host}").hostname
-    return parts.hostname == hostname and parts.port == settings.viser_port

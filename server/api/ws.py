@@ -1,8 +1,9 @@
 """The WebSocket endpoints ``/ws/operator`` and ``/ws/observer``.
 
-Before any message is read, the handshake is checked: a foreign ``Origin`` is refused (HTTP
-403), a missing or wrong ``?token=`` too (HTTP 401), an observer's token on the operator
-endpoint as well (403). Then each text frame is parsed as one ``ClientMessage``; whatever is
+Before any message is read, the handshake is checked (``server.api.gate.admit_websocket``): a
+foreign ``Origin`` is refused (HTTP 403), a missing or wrong ``?token=`` or cookie too (HTTP
+401, 429 after too many from one address), an observer's token on the operator endpoint as
+well (403). Then each text frame is parsed as one ``ClientMessage``; whatever is
 wrong with it gets an ``error`` reply naming the fault, and the connection keeps serving.
 Frames over ``max_message_bytes`` close the connection (1009), floods over
 ``max_messages_per_s`` get ``error`` replies and, at twice the rate, a close (1008). A
@@ -20,12 +21,11 @@ from collections import deque
 from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
-from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ValidationError
 from starlette.websockets import WebSocketState
 
 from robot_bridge.types import Action
-from server.api.deps import origin_allowed
+from server.api.gate import admit_websocket
 from server.api.protocol import (
     CLIENT_MESSAGE,
     CLIENT_TYPES,
@@ -45,7 +45,7 @@ from server.deliberation.exploration import ExplorationWeights
 from server.errors import ConsoleError
 from server.events import CommandDropped, Event, SubscriptionOverflowError
 from server.runtime import Runtime
-from server.settings import Settings, Tokens
+from server.settings import Settings
 
 __all__ = ["CLOSE_FLOOD", "CLOSE_TOO_BIG", "CLOSE_TOO_SLOW", "router"]
 
@@ -72,32 +72,12 @@ async def observer_endpoint(websocket: WebSocket) -> None:
     await _serve(websocket, operator=False)
 
 
-async def _refuse(websocket: WebSocket, status: int, detail: str) -> None:
-    """Refuse the handshake with an HTTP status, before any message is read."""
-    if "websocket.http.response" in websocket.scope.get("extensions", {}):
-        await websocket.send_denial_response(
-            JSONResponse({"code": status, "detail": detail}, status_code=status)
-        )
-    else:
-        await websocket.close(code=1008, reason=detail[:120])
-
-
 async def _serve(websocket: WebSocket, *, operator: bool) -> None:
     app = websocket.app
     settings: Settings = app.state.settings
-    tokens: Tokens = app.state.tokens
     runtime: Runtime = app.state.runtime
-    origin = websocket.headers.get("origin")
-    if not origin_allowed(origin, websocket.headers.get("host"), settings):
-        await _refuse(websocket, 403, f"origin {origin!r} may not open this console's WebSocket")
-        return
-    role_name = tokens.role_of(websocket.query_params.get("token"))
-    if role_name is None:
-        await _refuse(websocket, 401, "missing or wrong ?token= on the WebSocket URL")
-        return
-    role = Role(role_name)
-    if operator and role is Role.OBSERVER:
-        await _refuse(websocket, 403, "an observer token may connect to /ws/observer only")
+    role = await admit_websocket(websocket, operator=operator)
+    if role is None:
         return
     if not operator:
         role = Role.OBSERVER

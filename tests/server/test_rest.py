@@ -32,9 +32,9 @@ def _auth(token: str) -> dict[str, str]:
 
 
 @contextlib.contextmanager
-def _serve_in_thread(console: Console) -> Iterator[str]:
+def _serve_in_thread(console: Console, **overrides: Any) -> Iterator[str]:
     """The console served by uvicorn in a thread; yields its base URL."""
-    app = create_app(settings(), lambda: console.runtime)
+    app = create_app(settings(**overrides), lambda: console.runtime)
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning"))
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
@@ -135,8 +135,9 @@ schema = schemathesis.openapi.from_dict(_SCHEMA_APP.openapi())
 
 @pytest.fixture(scope="module")
 def live_url() -> Iterator[str]:
-    """One console for every generated call."""
-    with _serve_in_thread(make_console(mode=Mode.TELEOP)) as url:
+    """One console for every generated call; schemathesis tries calls without the token on
+    purpose, which must not hold its address back (tests/security has the limiter's tests)."""
+    with _serve_in_thread(make_console(mode=Mode.TELEOP), auth_max_failures=1_000_000) as url:
         yield url
 
 
