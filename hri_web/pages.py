@@ -1,10 +1,11 @@
 """The pages FastAPI serves for the operator: ``/`` (the landing page) and ``/teleop``.
 
 ``/`` links to the viser console, the teleop page and the API docs, and says what the
-presented token (``?token=``) allows. ``/teleop`` is a static page (no build step) that
-drives over ``/ws/operator`` with the keyboard and the Gamepad API, with the viser console
-embedded beside it. Both know only what the app holds: its tokens, the runtime's viser
-port and the settings' deadman clocks.
+presented token allows. A valid ``?token=`` on either page is moved into the ``hri_token``
+cookie (``HttpOnly``, ``SameSite=Strict``) by a redirect to the same page without it.
+``/teleop`` is a static page (no build step) that drives over ``/ws/operator`` with the
+keyboard and the Gamepad API, with the viser console embedded beside it. Both know only
+what the app holds: its tokens, the runtime's viser port and the settings' deadman clocks.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse, Response
 
 from hri_web.access import console_url
-from server.settings import Settings, Tokens
+from server.api.gate import forget_token, login_redirect, page_visitor
+from server.settings import Settings
 
 __all__ = ["ROLE_RIGHTS", "router"]
 
@@ -47,25 +49,26 @@ def _static(name: str) -> str:
 
 
 @router.get("/", response_class=HTMLResponse)
-async def landing(request: Request, token: str | None = None) -> HTMLResponse:
+async def landing(request: Request) -> Response:
     """The landing page: links, and what the presented token allows."""
-    tokens: Tokens = request.app.state.tokens
-    role = tokens.role_of(token)
+    visitor = page_visitor(request)
+    if visitor.token and visitor.from_query:
+        return login_redirect(request, visitor.token)
+    role = visitor.role.value if visitor.role else None
+    token = visitor.token
     runtime = getattr(request.app.state, "runtime", None)
     viser_port = getattr(runtime, "viser_port", None)
     host = request.url.hostname or "127.0.0.1"
     if role is not None:
         assert token is not None
-        quoted = html.escape(token, quote=True)
         console = console_url(host, viser_port, token) if viser_port else None
         rights = (
             f'<p class="role" id="role">Your token is the <b>{role}</b>\'s: you may '
             f"{ROLE_RIGHTS[role]}.</p>"
         )
-        teleop = f"/teleop?token={quoted}"
     else:
         console = console_url(host, viser_port) if viser_port else None
-        problem = "is not one of this console's" if token else "was not presented"
+        problem = "is not one of this console's" if visitor.rejected else "was not presented"
         rights = (
             f'<p class="role none" id="role">A token {problem}: the console and the teleop '
             "page will ask for one. Add <code>?token=…</code> (printed by "
@@ -73,7 +76,7 @@ async def landing(request: Request, token: str | None = None) -> HTMLResponse:
             '<form method="get"><input name="token" size="30" placeholder="token" '
             'aria-label="token"> <button type="submit">Enter</button></form>'
         )
-        teleop = "/teleop"
+    teleop = "/teleop"
     links = []
     if console:
         links.append(
@@ -90,23 +93,39 @@ async def landing(request: Request, token: str | None = None) -> HTMLResponse:
         "<p>The WebSocket protocol: <code>/ws/operator</code>, <code>/ws/observer</code>; "
         'its schema at <a href="/api/ws-schema">/api/ws-schema</a>.</p></body></html>'
     )
-    return HTMLResponse(body)
+    response = HTMLResponse(body)
+    if visitor.rejected:
+        forget_token(response)
+    return response
 
 
 @router.get("/teleop", response_class=HTMLResponse)
-async def teleop_page(request: Request) -> HTMLResponse:
-    """The keyboard and gamepad teleop page (its script reads ``?token=``)."""
+async def teleop_page(request: Request) -> Response:
+    """The keyboard and gamepad teleop page (its WebSocket carries the cookie)."""
+    visitor = page_visitor(request)
+    if visitor.token and visitor.from_query:
+        return login_redirect(request, visitor.token)
     settings: Settings = request.app.state.settings
     runtime = getattr(request.app.state, "runtime", None)
+    viser_port = getattr(runtime, "viser_port", None)
+    console = None
+    if viser_port and visitor.token:
+        console = console_url(request.url.hostname or "127.0.0.1", viser_port, visitor.token)
     config = {
-        "viserPort": getattr(runtime, "viser_port", None),
+        "viserPort": viser_port,
         "deadmanMs": round(settings.deadman_s * 1000),
         "keepaliveMs": round(settings.keepalive_s * 1000),
+        "role": visitor.role.value if visitor.role else None,
+        "tokenRejected": visitor.rejected,
+        "consoleUrl": console,
     }
     page = _static("teleop.html").replace(
         "/*CONFIG*/", f"window.HRI_CONFIG = {json.dumps(config)};"
     )
-    return HTMLResponse(page)
+    response = HTMLResponse(page, headers={"Cache-Control": "no-store"})
+    if visitor.rejected:
+        forget_token(response)
+    return response
 
 
 @router.get("/static/teleop.js")

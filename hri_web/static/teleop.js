@@ -8,9 +8,9 @@
 "use strict";
 
 (function () {
+  // The server moved the token from ?token= into an HttpOnly cookie and says here whether
+  // it took it; the WebSocket handshake (same origin) carries the cookie.
   const config = window.HRI_CONFIG || {};
-  const params = new URLSearchParams(window.location.search);
-  const token = params.get("token");
   const $ = (id) => document.getElementById(id);
   const KEYS = {
     w: "forward", arrowup: "forward", s: "backward", arrowdown: "backward",
@@ -33,8 +33,12 @@
     while ($("log").childElementCount > 40) $("log").lastChild.remove();
   }
 
-  if (!token) {
+  if (!config.role) {
     $("token-form").style.display = "block";
+    if (config.tokenRejected) {
+      $("token-form").querySelector("p").textContent =
+        "That token is not one of this console's: enter an operator or experimenter token.";
+    }
     $("controls").style.display = "none";
     $("token-form").addEventListener("submit", (event) => {
       event.preventDefault();
@@ -44,12 +48,7 @@
     return;
   }
 
-  if (config.viserPort) {
-    const host = window.location.hostname;
-    const port = config.viserPort;
-    $("console").src = `http://${host}:${port}/?websocket=ws://${host}:${port}/?token=` +
-      encodeURIComponent(token);
-  }
+  if (config.consoleUrl) $("console").src = config.consoleUrl;
 
   function send(message) {
     const ws = teleop.ws;
@@ -170,8 +169,7 @@
 
   function connect() {
     const scheme = window.location.protocol === "https:" ? "wss" : "ws";
-    const ws = new WebSocket(
-      `${scheme}://${window.location.host}/ws/operator?token=${encodeURIComponent(token)}`);
+    const ws = new WebSocket(`${scheme}://${window.location.host}/ws/operator`);
     teleop.ws = ws;
     ws.addEventListener("message", (event) => handle(JSON.parse(event.data)));
     ws.addEventListener("close", () => {

@@ -20,11 +20,12 @@ import math
 import time
 from collections import deque
 from collections.abc import Awaitable, Callable, MutableMapping
+from dataclasses import dataclass
 from typing import Any
-from urllib.parse import urlsplit
+from urllib.parse import urlencode, urlsplit
 
-from fastapi import WebSocket
-from fastapi.responses import JSONResponse
+from fastapi import Request, WebSocket
+from fastapi.responses import JSONResponse, RedirectResponse, Response
 
 from server.control import Role
 from server.errors import AuthError, NotPermittedError, TooManyAttemptsError
@@ -34,10 +35,14 @@ __all__ = [
     "TOKEN_COOKIE",
     "AuthLimiter",
     "HostCheck",
+    "PageVisitor",
     "admit_websocket",
     "authenticate",
+    "forget_token",
     "host_allowed",
+    "login_redirect",
     "origin_allowed",
+    "page_visitor",
     "refuse_handshake",
 ]
 
@@ -139,6 +144,65 @@ def authenticate(
             )
         raise AuthError("the token is not one of this console's")
     return Role(role)
+
+
+# -- pages: the token once in the URL, then in a cookie ------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class PageVisitor:
+    """Who opened a page: the role and token presented (``?token=`` or the cookie), and
+    whether the token was wrong (``rejected``)."""
+
+    role: Role | None
+    token: str | None
+    from_query: bool
+    rejected: bool
+
+
+def page_visitor(request: Request) -> PageVisitor:
+    """The visitor of a page; a wrong token counts against the address as anywhere else
+    (raises ``TooManyAttemptsError`` while it is held back)."""
+    query = request.query_params.get("token")
+    token = query or request.cookies.get(TOKEN_COOKIE)
+    if not token:
+        return PageVisitor(None, None, from_query=False, rejected=False)
+    try:
+        role = authenticate(
+            request.app.state.tokens,
+            request.app.state.auth_limiter,
+            address=request.client.host if request.client else "unknown",
+            token=token,
+            where=f"GET {request.url.path}",
+        )
+    except TooManyAttemptsError:
+        raise
+    except AuthError:
+        return PageVisitor(None, None, from_query=bool(query), rejected=True)
+    return PageVisitor(role, token, from_query=bool(query), rejected=False)
+
+
+def login_redirect(request: Request, token: str) -> Response:
+    """To the same page without ``?token=``, the token now in an ``HttpOnly``,
+    ``SameSite=Strict`` cookie (``Secure`` over HTTPS, a reverse proxy's included), so it
+    leaves the address bar, the history and the ``Referer`` of every link."""
+    rest = [(key, value) for key, value in request.query_params.multi_items() if key != "token"]
+    url = request.url.path + (f"?{urlencode(rest)}" if rest else "")
+    response = RedirectResponse(url, status_code=303, headers={"Cache-Control": "no-store"})
+    response.set_cookie(
+        TOKEN_COOKIE,
+        token,
+        httponly=True,
+        samesite="strict",
+        secure=request.url.scheme == "https",
+        path="/",
+    )
+    return response
+
+
+def forget_token(response: Response) -> None:
+    """Drop a cookie whose token is not (or no longer) one of the console's."""
+    response.delete_cookie(TOKEN_COOKIE, path="/", httponly=True, samesite="strict")
 
 
 # -- Host -----------------------------------------------------------------------------------

@@ -154,7 +154,9 @@ def served() -> Iterator[Served]:
             break
     assert lines and lines[-1].startswith("ready"), "".join(lines)
     printed = "".join(lines)
-    assert console_url("127.0.0.1", viser_port, OPERATOR) in printed, printed
+    # A token from the environment is never printed: the URL names its variable.
+    assert console_url("127.0.0.1", viser_port, "$HRI_OPERATOR_TOKEN") in printed, printed
+    assert OPERATOR not in printed
     drain = threading.Thread(target=process.stdout.read, daemon=True)
     drain.start()
     try:

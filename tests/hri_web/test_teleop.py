@@ -52,7 +52,9 @@ def test_the_landing_page_links_everything_and_says_what_the_token_allows(
     expect(page.locator("#role")).to_contain_text("observer")
     expect(page.locator("#role")).to_contain_text("drive nothing")
     expect(page.locator("#console-link")).to_have_attribute("href", served.console(OBSERVER))
-    expect(page.locator("#teleop-link")).to_have_attribute("href", f"/teleop?token={OBSERVER}")
+    # The token left the address bar for an HttpOnly cookie; the links need it no more.
+    assert "token=" not in page.url
+    expect(page.locator("#teleop-link")).to_have_attribute("href", "/teleop")
     expect(page.locator("#docs-link")).to_have_attribute("href", "/docs")
     shot(page, "landing-observer")
 

@@ -17,6 +17,7 @@ from typing import Any
 import uvicorn
 from fastapi import FastAPI
 
+from hri_web import pages
 from server.api.app import create_app
 from server.api.gate import AuthLimiter
 from server.deliberation.decisions import Mode
@@ -39,11 +40,11 @@ class FakeClock:
 
 
 def console_app(clock: FakeClock | None = None, **overrides: Any) -> FastAPI:
-    """The console's app over a scripted runtime, its limiter on ``clock``."""
+    """The console's app and pages over a scripted runtime, its limiter on ``clock``."""
     config = settings(**overrides)
     limiter = AuthLimiter.from_settings(config, clock=clock) if clock else None
     console = make_console(mode=Mode.TELEOP)
-    return create_app(config, lambda: console.runtime, auth_limiter=limiter)
+    return create_app(config, lambda: console.runtime, routers=[pages.router], auth_limiter=limiter)
 
 
 @contextlib.asynccontextmanager
