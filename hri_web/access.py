@@ -31,11 +31,12 @@ def console_url(host: str, port: int, token: str | None = None) -> str:
 
 
 def console_urls(
-    host: str, http_port: int, viser_port: int | None, tokens: Tokens
+    host: str, http_port: int, viser_port: int | None, tokens: Tokens, *, tls: bool = False
 ) -> dict[str, str]:
-    """The pages ``hri-console serve`` prints: landing, teleop and the 3-D console per role."""
+    """The pages ``hri-console serve`` prints: landing, teleop and the 3-D console per role
+    (the pages by ``https`` when the HTTP port speaks TLS)."""
     shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
-    base = f"http://{shown}:{http_port}"
+    base = f"{'https' if tls else 'http'}://{shown}:{http_port}"
     urls = {
         "landing": f"{base}/?token={tokens.operator}",
         "teleop": f"{base}/teleop?token={tokens.operator}",

@@ -130,7 +130,8 @@ def run_server(
     """Serve until Ctrl-C; build errors of the robot surface before anything is bound.
 
     ``companions`` run beside the runtime (the viser console), ``routers`` are served beside
-    the API (the pages); ``viser_urls(host, http_port, viser_port, tokens)`` names their URLs.
+    the API (the pages); ``viser_urls(host, http_port, viser_port, tokens, tls=...)`` names
+    their URLs.
     A token given in the environment is never printed (its URL shows the variable's name);
     a generated one is, since nobody could use the console without it."""
     tokens = resolve_tokens(settings)
@@ -159,7 +160,8 @@ def run_server(
             out.print(f"  {name:<13}{url}", highlight=False, markup=False)
         viser_port = getattr(getattr(app.state, "runtime", None), "viser_port", None)
         if viser_urls is not None:
-            for name, url in viser_urls(settings.host, port, viser_port, shown_tokens).items():
+            pages = viser_urls(settings.host, port, viser_port, shown_tokens, tls=settings.tls)
+            for name, url in pages.items():
                 out.print(f"  {name:<13}{url}", highlight=False, markup=False)
         if tokens.generated:
             out.print(f"  tokens generated for: {', '.join(tokens.generated)}", highlight=False)
