@@ -90,7 +90,8 @@ class Settings(BaseSettings):
     bound address (comma-separated in ``HRI_ALLOWED_HOSTS``; ``*.example.org`` matches its
     subdomains): a name a browser used that is not listed is refused, so DNS rebinding fails."""
     tls_cert: Path | None = None
-    """The PEM certificate of HTTPS (with ``tls_key``): both ports then speak TLS."""
+    """The PEM certificate of HTTPS (with ``tls_key``): the API port then speaks TLS, and the
+    gate in front of the viser port takes the same files from here."""
     tls_key: Path | None = None
     """The PEM private key of ``tls_cert``."""
 
