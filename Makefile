@@ -1,5 +1,6 @@
 # The console's everyday commands. `make run` and `make test` work on a fresh machine:
-# they create the virtual environment and install what they need first.
+# they create the virtual environment and install what they need first, at the versions
+# (and hashes) of requirements.lock / requirements-test.lock; `make lock` renews those.
 
 PYTHON ?= python3
 VENV ?= .venv
@@ -7,7 +8,9 @@ BIN := $(VENV)/bin
 SCENE ?= A
 PYTEST_ARGS ?=
 
-.PHONY: run demo test lint format bench chromium clean help
+LOCK_OPTIONS := --universal --python-version 3.11 --generate-hashes --custom-compile-command "make lock"
+
+.PHONY: run demo test lint format bench chromium lock clean help
 .DEFAULT_GOAL := help
 
 help:
@@ -16,17 +19,21 @@ help:
 	@echo "make test   create .venv with the test extra, install chromium if missing (root), run pytest"
 	@echo "make lint   ruff (lint + format check) and mypy"
 	@echo "make bench  run every benchmark; JSON results in bench-results/"
+	@echo "make lock   re-pin requirements*.lock from pyproject.toml's lower bounds (uv)"
 
 $(BIN)/python:
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "Python 3.11 or newer is needed: run make with PYTHON=python3.11")'
 	$(PYTHON) -m venv $(VENV)
 
-$(VENV)/.installed-run: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e .
+# The pinned, hash-checked dependencies first; then the project itself, without dependencies.
+$(VENV)/.installed-run: pyproject.toml requirements.lock | $(BIN)/python
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --require-hashes -r requirements.lock
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps -e .
 	@touch $@
 
-$(VENV)/.installed-test: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,dev]'
+$(VENV)/.installed-test: pyproject.toml requirements-test.lock | $(BIN)/python
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --require-hashes -r requirements-test.lock
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps -e .
 	@touch $@ $(VENV)/.installed-run
 
 run: $(VENV)/.installed-run
@@ -63,6 +70,12 @@ bench: $(VENV)/.installed-test
 	  name=$$(basename $$b .py); echo "== $$name"; \
 	  $(BIN)/python $$b --json bench-results/$$name.json || exit 1; \
 	done
+
+# uv resolves for every platform and Python >= 3.11 at once (markers in the files).
+lock: | $(BIN)/python
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check uv
+	$(BIN)/uv pip compile pyproject.toml $(LOCK_OPTIONS) -o requirements.lock
+	$(BIN)/uv pip compile pyproject.toml --extra test --extra dev $(LOCK_OPTIONS) -o requirements-test.lock
 
 clean:
 	rm -rf $(VENV) demo-output test-artifacts bench-results .pytest_cache .ruff_cache .mypy_cache
