@@ -17,6 +17,7 @@ from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse, Response
 
 from hri_web.access import console_url
+from server.api.headers import page_policy
 from server.settings import Settings, Tokens
 
 __all__ = ["ROLE_RIGHTS", "router"]
@@ -32,14 +33,11 @@ ROLE_RIGHTS = {
 }
 """What each role's token allows, as the landing page says it."""
 
-_STYLE = """
-body{font-family:system-ui,sans-serif;max-width:760px;margin:2em auto;padding:0 1em;
-color:#1d2329;line-height:1.45}
-h1{font-size:1.6em;margin-bottom:.2em}.role{padding:.6em 1em;border-radius:8px;
-background:#eef4ff;border:1px solid #bcd}.none{background:#fff4e5;border-color:#e8b96a}
-a.big{display:inline-block;margin:.3em .6em .3em 0;padding:.5em .9em;border-radius:6px;
-background:#1f6feb;color:#fff;text-decoration:none}code{background:#f2f2f2;padding:0 .3em}
-"""
+_PAGE_POLICY = page_policy(framed_by=())
+"""The landing page: its own style sheet, no script at all, framed by nobody."""
+
+
+_STYLE_SHEETS = frozenset({"teleop", "landing"})
 
 
 def _static(name: str) -> str:
@@ -83,14 +81,14 @@ async def landing(request: Request, token: str | None = None) -> HTMLResponse:
     links.append('<a class="big" id="docs-link" href="/docs">API docs</a>')
     body = (
         f"<!doctype html><html><head><meta charset='utf-8'><title>USAR HRI console</title>"
-        f"<style>{_STYLE}</style></head><body><h1>USAR HRI console</h1>"
+        "<link rel='stylesheet' href='/static/landing.css'></head><body><h1>USAR HRI console</h1>"
         "<p>An operator console for a semi-autonomous rescue robot: the 3-D map and sensor "
         "views (viser), a teleop page for keyboard and gamepad, and the REST/WebSocket API.</p>"
         f"{rights}<p>{''.join(links)}</p>"
         "<p>The WebSocket protocol: <code>/ws/operator</code>, <code>/ws/observer</code>; "
         'its schema at <a href="/api/ws-schema">/api/ws-schema</a>.</p></body></html>'
     )
-    return HTMLResponse(body)
+    return HTMLResponse(body, headers={"Content-Security-Policy": _PAGE_POLICY})
 
 
 @router.get("/teleop", response_class=HTMLResponse)
@@ -103,13 +101,27 @@ async def teleop_page(request: Request) -> HTMLResponse:
         "deadmanMs": round(settings.deadman_s * 1000),
         "keepaliveMs": round(settings.keepalive_s * 1000),
     }
-    page = _static("teleop.html").replace(
-        "/*CONFIG*/", f"window.HRI_CONFIG = {json.dumps(config)};"
-    )
-    return HTMLResponse(page)
+    # A data block, not a script (the policy runs no inline script); '<' escaped so no
+    # value can close the block.
+    data = json.dumps(config).replace("<", "\\u003c")
+    page = _static("teleop.html").replace("/*CONFIG*/", data)
+    host = request.url.hostname or "127.0.0.1"
+    frames = []
+    if config["viserPort"]:
+        frames = [f"{scheme}://{host}:{config['viserPort']}" for scheme in ("http", "https")]
+    policy = page_policy(frames=frames, framed_by=("'self'",))
+    return HTMLResponse(page, headers={"Content-Security-Policy": policy})
 
 
 @router.get("/static/teleop.js")
 async def teleop_script() -> Response:
     """The teleop page's script."""
     return Response(_static("teleop.js"), media_type="application/javascript")
+
+
+@router.get("/static/{name}.css")
+async def style_sheet(name: str) -> Response:
+    """The pages' style sheets (``teleop.css``, ``landing.css``)."""
+    if name not in _STYLE_SHEETS:
+        return Response("no such style sheet", status_code=404, media_type="text/plain")
+    return Response(_static(f"{name}.css"), media_type="text/css")

@@ -24,6 +24,7 @@ from hri_web.panels.map import MapView, legend_html
 from hri_web.panels.prompts import PromptPanel
 from hri_web.panels.sensors import IrPanel, SensorPanel
 from hri_web.panels.session import SessionPanel, StatusPanel
+from hri_web.text import markdown_text
 from robot_bridge.types import Action
 from server.control import Client, Role
 from server.deliberation.decisions import Mode, PromptResponse
@@ -49,7 +50,7 @@ class _Views:
         gui.main_panel.dock_right()
         gui.main_panel.set_width(console.rates.panel_width)
         self.prompt = PromptPanel(gui, session.answer, may_answer=role.may_drive)
-        gui.add_markdown(f"You are **{session.label}**")
+        gui.add_markdown(f"You are **{markdown_text(session.label)}**")
         with gui.add_folder("Control", order=1):
             weights = runtime.weights
             self.control = ControlPanel(

@@ -13,6 +13,7 @@ from collections.abc import Callable
 import numpy as np
 import viser
 
+from hri_web.text import markdown_text
 from server.deliberation.decisions import Prompt, PromptKind
 from sim.imaging import thermal_image, upscale
 
@@ -26,8 +27,11 @@ _TITLES = {
 
 
 def prompt_text(prompt: Prompt) -> str:
-    """What the prompt asks (markdown)."""
-    lines = [f"**{_TITLES[prompt.kind]}**  ", f"Prompt {prompt.id}: {prompt.reason}  "]
+    """What the prompt asks (markdown; the controller's reason escaped)."""
+    lines = [
+        f"**{_TITLES[prompt.kind]}**  ",
+        f"Prompt {prompt.id}: {markdown_text(prompt.reason)}  ",
+    ]
     if prompt.cell is not None:
         lines.append(f"Cell: **({prompt.cell[0]}, {prompt.cell[1]})** (yellow on the map)  ")
     if prompt.p is not None:

@@ -6,6 +6,7 @@ import time
 
 import viser
 
+from hri_web.text import markdown_text
 from robot_bridge.types import SensorFrame
 from server.events import StateSnapshot
 
@@ -13,10 +14,11 @@ __all__ = ["SessionPanel", "StatusPanel", "session_text", "status_text"]
 
 
 def status_text(snapshot: StateSnapshot | None, frame: SensorFrame | None, you: str) -> str:
-    """Mode, who drives, bridge and link, wheels, battery, e-stop (markdown)."""
+    """Mode, who drives, bridge and link, wheels, battery, e-stop (markdown; every value
+    from outside escaped)."""
     if snapshot is None:
         return "Waiting for the robot …"
-    holder = snapshot.holder or "nobody"
+    holder = markdown_text(snapshot.holder) if snapshot.holder else "nobody"
     if snapshot.holder is not None and snapshot.holder == you:
         holder += " — **you**"
     moving = snapshot.moving or (frame is not None and frame.moving)
@@ -27,9 +29,9 @@ def status_text(snapshot: StateSnapshot | None, frame: SensorFrame | None, you: 
     driving = " (operator drives after a takeover)" if snapshot.operator_driving else ""
     return "\n".join(
         [
-            f"Mode: **{snapshot.mode}**{driving}  ",
+            f"Mode: **{markdown_text(snapshot.mode)}**{driving}  ",
             f"Control: {holder}  ",
-            f"Bridge: {snapshot.driver} · link **{snapshot.link}**  ",
+            f"Bridge: {markdown_text(snapshot.driver)} · link **{markdown_text(snapshot.link)}**  ",
             f"Wheels: {'**moving**' if moving else 'stopped'}  ",
             f"Battery: {battery}  ",
             f"E-stop: {estop}",
@@ -38,7 +40,7 @@ def status_text(snapshot: StateSnapshot | None, frame: SensorFrame | None, you: 
 
 
 def session_text(snapshot: StateSnapshot | None, started: float, name: str) -> str:
-    """Timer, victims found, coverage, collisions (markdown)."""
+    """Timer, victims found, coverage, collisions (markdown; the session's name escaped)."""
     elapsed = int(time.monotonic() - started)
     minutes, seconds = divmod(elapsed, 60)
     if snapshot is None:
@@ -47,7 +49,7 @@ def session_text(snapshot: StateSnapshot | None, started: float, name: str) -> s
     done = "  \n**Scene explored: the robot left it.**" if snapshot.done else ""
     return "\n".join(
         [
-            f"{name}  " if name else "",
+            f"{markdown_text(name)}  " if name else "",
             f"Session time: **{minutes:02d}:{seconds:02d}**  ",
             f"Victims found: **{len(snapshot.victims)}**  ",
             f"Coverage: **{snapshot.coverage * 100:.1f} %**  ",

@@ -8,7 +8,10 @@
 "use strict";
 
 (function () {
-  const config = window.HRI_CONFIG || {};
+  // The server's settings come as a JSON data block (not a script: the page's
+  // Content-Security-Policy runs no inline script).
+  const configBlock = document.getElementById("hri-config");
+  const config = configBlock ? JSON.parse(configBlock.textContent || "{}") : {};
   const params = new URLSearchParams(window.location.search);
   const token = params.get("token");
   const $ = (id) => document.getElementById(id);
@@ -91,16 +94,35 @@
     return true;
   }
 
+  // Build a line of text and bold runs: every value from the server goes in as text
+  // (textContent), never as markup, so a client's name cannot add elements to the page.
+  function fill(element, parts) {
+    element.replaceChildren();
+    for (const part of parts) {
+      if (part === "\n") {
+        element.appendChild(document.createElement("br"));
+      } else if (typeof part === "string") {
+        element.appendChild(document.createTextNode(part));
+      } else {
+        const node = document.createElement(part.tag || "b");
+        if (part.className) node.className = part.className;
+        node.textContent = String(part.text);
+        element.appendChild(node);
+      }
+    }
+  }
+
   function renderStatus() {
     const s = teleop.last;
     if (!s) return;
     const pose = s.pose ? `(${s.pose.x}, ${s.pose.y}) facing ${s.pose.heading}` : "unknown";
     const holder = s.control.holder ? s.control.holder + (s.control.you ? " — you" : "") : "nobody";
-    $("status").innerHTML =
-      `Mode <b>${s.mode}</b> · control: <b>${holder}</b><br>` +
-      `Pose ${pose} · ${s.moving ? "<b>moving</b>" : "stopped"}<br>` +
-      `E-stop: ${s.estop ? "<b style='color:#d1242f'>LATCHED</b>" : "clear"} · ` +
-      `coverage ${(s.coverage * 100).toFixed(1)} % · victims ${s.victims.length}`;
+    fill($("status"), [
+      "Mode ", { text: s.mode }, " · control: ", { text: holder }, "\n",
+      `Pose ${pose} · `, s.moving ? { text: "moving" } : "stopped", "\n",
+      "E-stop: ", s.estop ? { text: "LATCHED", className: "latched" } : "clear",
+      ` · coverage ${(s.coverage * 100).toFixed(1)} % · victims ${s.victims.length}`,
+    ]);
     $("status").dataset.pose = s.pose ? `${s.pose.x},${s.pose.y},${s.pose.heading}` : "";
     $("take").disabled = s.control.you;
     $("release").disabled = !s.control.you;
@@ -111,15 +133,19 @@
     const prompt = teleop.prompt;
     if (!prompt) {
       box.style.display = "none";
-      box.innerHTML = "";
+      box.replaceChildren();
       return;
     }
     box.style.display = "block";
     const p = prompt.p === null ? "" : ` · p = ${prompt.p.toFixed(2)}`;
     const cell = prompt.cell ? ` · cell (${prompt.cell[0]}, ${prompt.cell[1]})` : "";
-    box.innerHTML = `<b>Prompt ${prompt.prompt_id}: ${prompt.kind}</b>${p}${cell}<br>` +
-      `${prompt.reason}<div class="row"></div>`;
-    const row = box.querySelector(".row");
+    fill(box, [
+      { text: `Prompt ${prompt.prompt_id}: ${prompt.kind}` }, `${p}${cell}`, "\n",
+      { tag: "span", text: prompt.reason, className: "reason" },
+    ]);
+    const row = document.createElement("div");
+    row.className = "row";
+    box.appendChild(row);
     for (const option of prompt.options) {
       const button = document.createElement("button");
       button.textContent = option;

@@ -13,7 +13,8 @@ from starlette.exceptions import HTTPException
 from starlette.routing import Route
 
 from server.api import ws
-from server.api.routes import bridge, config, estop, mode, protocol, scene, status
+from server.api.headers import SecurityHeaders
+from server.api.routes import bridge, config, docs, estop, mode, protocol, scene, status
 from server.errors import (
     AuthError,
     ConsoleError,
@@ -85,7 +86,10 @@ def create_app(
         version="0.1.0",
         summary="REST and WebSocket backend of a semi-autonomous rescue robot's console.",
         lifespan=lifespan,
+        docs_url=None,  # served by routes.docs, with a Content-Security-Policy
+        redoc_url=None,
     )
+    app.add_middleware(SecurityHeaders)
     app.state.settings = settings
     app.state.tokens = tokens or resolve_tokens(settings)
 
@@ -127,6 +131,7 @@ def create_app(
 
     for router in (status, config, mode, bridge, estop, scene, protocol):
         app.include_router(router.router, prefix="/api")
+    app.include_router(docs.router)
     app.include_router(ws.router)
     for page in routers:
         app.include_router(page)

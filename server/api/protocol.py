@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import re
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter
 
 from server.deliberation.cells import CellBelief
 from server.deliberation.decisions import Prompt
@@ -74,12 +75,28 @@ class _Request(_Message):
 
 
 # -- client → server ------------------------------------------------------------------------
+CLIENT_NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9 ._-]{0,39}$"
+"""A client's name: 1 to 40 letters, digits, spaces, ``.``, ``_`` or ``-``, starting with a
+letter or digit. Names are shown in every viewer's page; nothing in them can be markup."""
+
+
+def _client_name(value: Any) -> Any:
+    if isinstance(value, str) and not re.fullmatch(CLIENT_NAME_PATTERN, value):
+        raise ValueError(
+            f"client name {value[:60]!r} is not allowed: use 1 to 40 letters, digits, "
+            "spaces, '.', '_' or '-', starting with a letter or digit (e.g. 'teleop page')"
+        )
+    return value
+
+
 class Hello(_Request):
     """Introduce the client (shown to the other operators and in the session log)."""
 
     type: Literal["hello"]
-    client: str = Field(min_length=1, max_length=80)
-    version: str = Field("", max_length=40)
+    client: Annotated[str, AfterValidator(_client_name)] = Field(
+        json_schema_extra={"pattern": CLIENT_NAME_PATTERN}
+    )
+    version: str = Field("", max_length=40, pattern=r"^[A-Za-z0-9._+-]*$")
 
 
 class Teleop(_Request):
