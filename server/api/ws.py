@@ -4,9 +4,13 @@ Before any message is read, the handshake is checked: a foreign ``Origin`` is re
 403), a missing or wrong ``?token=`` too (HTTP 401), an observer's token on the operator
 endpoint as well (403). Then each text frame is parsed as one ``ClientMessage``; whatever is
 wrong with it gets an ``error`` reply naming the fault, and the connection keeps serving.
-Frames over ``max_message_bytes`` close the connection (1009), floods over
-``max_messages_per_s`` get ``error`` replies and, at twice the rate, a close (1008). A
-viewer too slow to keep up with the events it may not lose is closed with 1013 (reconnect).
+Frames over ``max_message_bytes`` close the connection (1009), frames nested over
+``MAX_DEPTH`` get ``too_deep`` before the parser sees them, floods over
+``max_messages_per_s`` get ``error`` replies and, at twice the rate, a close (1008). A stop
+(``estop``, ``teleop`` ``stop``) is never refused for the rate and never waits: the reader
+carries it out as it arrives, while every other command waits its turn in the connection's
+worker (a move sent before a stop that overtook it is dropped). A viewer too slow to keep
+up with the events it may not lose is closed with 1013 (reconnect).
 """
 
 from __future__ import annotations
@@ -47,7 +51,15 @@ from server.events import CommandDropped, Event, SubscriptionOverflowError
 from server.runtime import Runtime
 from server.settings import Settings, Tokens
 
-__all__ = ["CLOSE_FLOOD", "CLOSE_TOO_BIG", "CLOSE_TOO_SLOW", "router"]
+__all__ = [
+    "CLOSE_FLOOD",
+    "CLOSE_TOO_BIG",
+    "CLOSE_TOO_SLOW",
+    "MAX_DEPTH",
+    "is_stop",
+    "nesting_depth",
+    "router",
+]
 
 router = APIRouter()
 log = logging.getLogger(__name__)
@@ -58,6 +70,51 @@ CLOSE_TOO_BIG = 1009
 """A frame over ``max_message_bytes``."""
 CLOSE_TOO_SLOW = 1013
 """Try again later: the client fell too far behind the events it must not miss."""
+MAX_DEPTH = 8
+"""Objects and arrays nest at most this deep in a client frame (messages are flat: 2)."""
+QUEUED_COMMANDS = 64
+"""Commands of one connection waiting to be carried out; more are refused (``busy``)."""
+
+
+def is_stop(raw: dict[str, Any]) -> bool:
+    """Whether a message stops the robot (``estop``, ``teleop`` ``stop``): carried out at
+    once, never refused for the rate, never queued behind other commands."""
+    kind = raw.get("type")
+    return kind == "estop" or (kind == "teleop" and raw.get("action") == "stop")
+
+
+def nesting_depth(text: str, limit: int) -> int:
+    """How deep ``[`` and ``{`` nest in the JSON ``text`` (brackets inside strings do not
+    count); stops counting past ``limit``. Cheap for the common case: a frame with no more
+    than ``limit`` brackets in all cannot nest deeper."""
+    if text.count("[") + text.count("{") <= limit:
+        return 0
+    depth = deepest = 0
+    in_string = escaped = False
+    for char in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif char == "\\":
+                escaped = True
+            elif char == '"':
+                in_string = False
+        elif char == '"':
+            in_string = True
+        elif char in "[{":
+            depth += 1
+            if depth > deepest:
+                deepest = depth
+                if deepest > limit:
+                    return deepest
+        elif char in "]}":
+            depth -= 1
+    return deepest
+
+
+def _request_id(raw: dict[str, Any]) -> int | None:
+    value = raw.get("id")
+    return value if isinstance(value, int) and not isinstance(value, bool) else None
 
 
 @router.websocket("/ws/operator")
@@ -123,6 +180,9 @@ class _Connection:
         self._send_lock = asyncio.Lock()
         self._times: deque[float] = deque()
         self._closed = False
+        self._queue: asyncio.Queue[tuple[int, dict[str, Any]]] = asyncio.Queue(QUEUED_COMMANDS)
+        self._stops = 0
+        """Stops carried out so far: a queued move from before the latest one is dropped."""
 
     async def send(self, message: BaseModel) -> None:
         """Send one message (serialised, one sender at a time)."""
@@ -218,6 +278,17 @@ class _Connection:
         return 1 if len(times) > limit else 0
 
     async def _receive(self) -> None:
+        """Read frames; stops are carried out here and now, everything else in order by the
+        connection's worker, so no command, however slow, holds up a stop behind it."""
+        worker = asyncio.create_task(self._work(), name="ws-worker")
+        try:
+            await self._read_frames()
+        finally:
+            worker.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await worker
+
+    async def _read_frames(self) -> None:
         limit = self.settings.max_message_bytes
         while not self._closed:
             try:
@@ -235,13 +306,23 @@ class _Connection:
                 )
                 await self.close(CLOSE_TOO_BIG, f"frame over {limit} bytes")
                 return
+            raw = await self._parse(text) if text is not None else None
+            stop = raw is not None and is_stop(raw)
+            # A stop is never refused for the rate (it still counts towards the close, so a
+            # client flooding with stops is closed, not served forever).
             flood = self._rate_exceeded()
             if flood == 2:
                 await self.close(
                     CLOSE_FLOOD,
                     f"over {2 * self.settings.max_messages_per_s} messages in one second",
                 )
+                if stop and raw is not None:
+                    await self._handle(raw)  # the last word of a flooding client, if a stop
                 return
+            if stop and raw is not None:
+                self._stops += 1
+                await self._handle(raw)
+                continue
             if flood:
                 await self.error(
                     "rate_limited",
@@ -252,21 +333,62 @@ class _Connection:
             if text is None:
                 await self.error("not_text", "binary frames are not accepted: send JSON text")
                 continue
-            await self._handle(text)
+            if raw is None:
+                continue  # not a message; its error is sent
+            if self._queue.full():
+                await self.error(
+                    "busy",
+                    f"{self._queue.maxsize} commands are waiting to be carried out: this one "
+                    "was ignored; wait for their replies",
+                    id=_request_id(raw),
+                    of=str(raw["type"]),
+                )
+                continue
+            self.runtime.heard(self.client)  # alive, even while its commands wait
+            self._queue.put_nowait((self._stops, raw))
 
-    async def _handle(self, text: str) -> None:
+    async def _work(self) -> None:
+        """Carry out the queued commands in order; a move sent before a stop that overtook
+        it is dropped, never carried out after the stop."""
+        while True:
+            stops_then, raw = await self._queue.get()
+            if stops_then != self._stops and raw["type"] == "teleop":
+                await self.error(
+                    "command_dropped",
+                    "teleop dropped: a stop sent after it was carried out first",
+                    id=_request_id(raw),
+                    of="teleop",
+                )
+                continue
+            await self._handle(raw)
+
+    async def _parse(self, text: str) -> dict[str, Any] | None:
+        """The frame as a message object, or ``None`` (the client is told what is wrong).
+        Nesting is limited before the parser sees the frame, so no frame can exhaust the
+        parser's stack."""
+        depth = nesting_depth(text, MAX_DEPTH)
+        if depth > MAX_DEPTH:
+            await self.error(
+                "too_deep",
+                f"the frame nests objects and arrays over {MAX_DEPTH} deep; messages are "
+                f"flat (see /api/ws-schema)",
+            )
+            return None
         try:
             raw = json.loads(text)
         except ValueError as error:
             await self.error("not_json", f"the frame is not JSON: {error}")
-            return
+            return None
         if not isinstance(raw, dict) or not isinstance(raw.get("type"), str):
             await self.error(
                 "bad_message", 'every message is a JSON object with a string "type" field'
             )
-            return
+            return None
+        return raw
+
+    async def _handle(self, raw: dict[str, Any]) -> None:
         kind = raw["type"]
-        request_id = raw.get("id") if isinstance(raw.get("id"), int) else None
+        request_id = _request_id(raw)
         if kind not in CLIENT_TYPES:
             await self.error(
                 "unknown_type",

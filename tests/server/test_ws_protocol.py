@@ -203,8 +203,10 @@ def test_a_flood_gets_errors_then_a_1008_close_and_moves_nothing() -> None:
                 while True:
                     await ws.connection.recv()
             assert closed.value.rcvd is not None and closed.value.rcvd.code == 1008
+        # At most the 50 within the limit were carried out; what was still queued when the
+        # flood closed the connection is not (the reader works ahead of the worker).
         pongs = [m for m in ws.seen if m["type"] == "pong"]
-        assert len(pongs) == 50
+        assert 1 <= len(pongs) <= 50
 
     run(main())
 
