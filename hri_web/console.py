@@ -24,10 +24,12 @@ import logging
 import threading
 import time
 from dataclasses import dataclass
+from urllib.parse import urlsplit
 
 import viser
 
 from hri_web.commands import CommandPort
+from hri_web.gate import GateLimits, ViserGate
 from hri_web.mirror import ConsoleMirror
 from hri_web.session import ConsoleSession
 from server.events import (
@@ -75,12 +77,18 @@ class ViserConsole:
         host: str = "127.0.0.1",
         port: int = 8080,
         rates: ConsoleRates | None = None,
+        limits: GateLimits | None = None,
+        allowed_origins: tuple[str, ...] = (),
     ) -> None:
         self.runtime = runtime
         self.tokens = tokens
         self.host = host
         self.requested_port = port
         self.rates = rates or ConsoleRates()
+        self.limits = limits or GateLimits()
+        self.allowed_origins = allowed_origins
+        self._gate: ViserGate | None = None
+        self._keepalives: dict[str, ConsoleSession] = {}
         scene = runtime.scene
         self.mirror = ConsoleMirror(
             scene.width, scene.height, scene.cell_m, points_every_s=self.rates.points_every_s
@@ -108,9 +116,15 @@ class ViserConsole:
         return self._commands
 
     @property
+    def gate(self) -> ViserGate:
+        """The gate in front of viser (after ``start``)."""
+        assert self._gate is not None, "the viser console is not started"
+        return self._gate
+
+    @property
     def port(self) -> int:
-        """The port viser serves on (the requested one, or the one the OS gave for 0)."""
-        return self.server.get_port()
+        """The console's public port: the gate's (the requested one, or the OS's for 0)."""
+        return self.gate.port
 
     async def start(self) -> None:
         """Bind viser, start the pump and the render thread (on the runtime's loop)."""
@@ -122,28 +136,42 @@ class ViserConsole:
         self._pump = asyncio.create_task(
             self._pump_events(self.runtime.subscribe(maxsize=512)), name="viser-console-pump"
         )
+        # viser itself listens on loopback only, on a port the OS picks: the gate is the
+        # only one that talks to it.
         server = await asyncio.to_thread(
             viser.ViserServer,
-            host=self.host,
-            port=self.requested_port,
+            host="127.0.0.1",
+            port=0,
             label="USAR HRI console",
             verbose=False,
         )
         self._server = server
-        if self.requested_port and server.get_port() != self.requested_port:
+        gate = ViserGate(
+            host=self.host,
+            port=self.requested_port,
+            upstream_port=server.get_port(),
+            role_of=self.tokens.role_of,
+            origin_allowed=self._origin_allowed,
+            keepalive=self._keepalive,
+            limits=self.limits,
+        )
+        try:
+            await asyncio.to_thread(gate.start)
+        except OSError as error:
             server.stop()
             self._pump.cancel()
             raise OSError(
-                f"the viser console's port {self.requested_port} on {self.host} is taken; "
-                "free it or pass --viser-port with another one"
-            )
+                f"the viser console's port {self.requested_port} on {self.host} is taken "
+                f"({error}); free it or pass --viser-port with another one"
+            ) from error
+        self._gate = gate
         server.gui.configure_theme(
             control_width="large", show_share_button=False, show_logo=False, dark_mode=False
         )
         server.gui.set_panel_label("USAR HRI console")
         server.on_client_connect(self._connected)
         server.on_client_disconnect(self._disconnected)
-        self.runtime.viser_port = server.get_port()
+        self.runtime.viser_port = gate.port
         self._render_thread = threading.Thread(
             target=self._render_loop, name="viser-console-render", daemon=True
         )
@@ -159,6 +187,8 @@ class ViserConsole:
                 await self._pump
         if self._render_thread is not None:
             await asyncio.to_thread(self._render_thread.join, 5.0)
+        if self._gate is not None:
+            await asyncio.to_thread(self._gate.stop)
         if self._server is not None:
             await asyncio.to_thread(self._server.stop)
 
@@ -171,8 +201,35 @@ class ViserConsole:
     def _disconnected(self, client: viser.ClientHandle) -> None:
         with self._sessions_lock:
             session = self.sessions.pop(client.client_id, None)
+            if session is not None:
+                self._keepalives.pop(session.nonce, None)
         if session is not None:
             session.leave()
+
+    def register_keepalive(self, session: ConsoleSession) -> None:
+        """``session``'s page will send keep-alives with its nonce (see ``hri_web.gate``)."""
+        with self._sessions_lock:
+            self._keepalives[session.nonce] = session
+
+    def _keepalive(self, nonce: str) -> bool:
+        """The gate heard a keep-alive (its thread): the tab's runtime client is heard."""
+        with self._sessions_lock:
+            session = self._keepalives.get(nonce)
+        client = session.runtime_client if session is not None else None
+        loop = self.runtime.loop
+        if client is None or loop is None:
+            return False
+        with contextlib.suppress(RuntimeError):  # the loop closed: the console is ending
+            loop.call_soon_threadsafe(self.runtime.heard, client)
+        return True
+
+    def _origin_allowed(self, origin: str | None, host: str | None) -> bool:
+        """A page may open the console's WebSocket if it is the console's own page (same
+        host and port) or listed in ``allowed_origins``; a program (no ``Origin``) may."""
+        if origin is None or origin in self.allowed_origins:
+            return True
+        parts = urlsplit(origin)
+        return parts.scheme in ("http", "https") and bool(host) and parts.netloc == host
 
     def admitted(self) -> list[ConsoleSession]:
         """The tabs that are let in now."""

@@ -1,23 +1,29 @@
 """``ConsoleSession``: one browser tab of the viser console.
 
 Until it presents a token the tab sees the token prompt only. Once let in, it is a client
-of the runtime like a WebSocket one (``runtime.connect(..., keepalive=False)``: alive while
-its connection is open), with the rights of its token's role, and gets its own 3-D map and
-panels (every element client-scoped). When the tab goes away the runtime hears it: a step
-it drives stops at once and the control it held is free.
+of the runtime like a WebSocket one, with the rights of its token's role, and gets its own
+3-D map and panels (every element client-scoped). Like a WebSocket client it must be heard
+while it drives: its page is given a keep-alive script (``hri_web.gate.KEEPALIVE_JS``) that
+runs on the page's own thread, so a frozen tab falls silent and the deadman stops the step
+it drives within ``deadman_s``. When the tab goes away the runtime hears it: a step it
+drives stops at once and the control it held is free.
 """
 
 from __future__ import annotations
 
+import json
 import logging
+import secrets
 import threading
 import time
 from collections.abc import Callable, Coroutine
 from typing import TYPE_CHECKING, Any, cast
 
 import viser
+from viser._messages import RunJavascriptMessage
 
 from hri_web.access import TokenGate, token_of_connection
+from hri_web.gate import KEEPALIVE_JS, KEEPALIVE_PATH
 from hri_web.mirror import Changes
 from hri_web.panels.control import ControlPanel
 from hri_web.panels.map import MapView, legend_html
@@ -94,6 +100,8 @@ class ConsoleSession:
         self.closed = False
         self.lock = threading.Lock()
         self.renders = 0
+        self.nonce = secrets.token_urlsafe(16)
+        """Names this tab's keep-alives (the gate hears them)."""
         self._backlog = Changes()
         self._scene_at = 0.0
         self._place: tuple[float, float, float] | None = None
@@ -120,10 +128,19 @@ class ConsoleSession:
         runtime = self.console.runtime
 
         async def connect() -> Client:
-            return runtime.connect("viser", role, keepalive=False, video=True)
+            return runtime.connect("viser", role, keepalive=True, video=True)
 
         self.role = role
         self.runtime_client = self.console.commands.call(connect)
+        self.console.register_keepalive(self)
+        every_ms = max(50, round(runtime.config.keepalive_s * 1000))
+        source = KEEPALIVE_JS % {
+            "nonce": json.dumps(self.nonce),
+            "every_ms": every_ms,
+            "path": KEEPALIVE_PATH,
+        }
+        # viser has no public call for this; its GUI sends the same message for plotly.
+        self.client._websock_connection.queue_message(RunJavascriptMessage(source=source))
         with self.lock:
             if self.closed:
                 return

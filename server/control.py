@@ -4,8 +4,8 @@ Exactly one client holds driving control at a time. An operator takes it when no
 it; an experimenter takes it from anyone; an observer never drives. The e-stop may be set by
 any authenticated client and is latched until an operator or experimenter resets it. The
 deadman is *armed* by a teleop step and disarmed by an explicit stop; while armed, the
-driving client must be heard every ``timeout`` seconds (a viser client, which has no
-keepalive of its own, counts as heard while its connection is open).
+driving client must be heard every ``timeout`` seconds (a viser tab by the keep-alive its
+page sends through the console's gate, ``hri_web.gate``).
 
 Pure logic: the clock is passed in, nothing here does I/O.
 """
