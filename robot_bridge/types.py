@@ -181,3 +181,6 @@ class LinkHealth:
     last_heard: float | None = None
     """Host monotonic clock (seconds) of the last valid packet, ``None`` before the first."""
     reconnects: int = 0
+    resyncs: int = 0
+    """Times the other side's ``seq`` jumped backwards (it restarted, or packets came out of
+    order): followed from there, not counted as lost."""

@@ -37,13 +37,17 @@ __all__ = [
     "Event",
     "EventBody",
     "EventBus",
+    "FaultAcknowledged",
     "FrameSensed",
     "LinkProblem",
+    "LinkReconnected",
     "MapChanged",
     "ModeChanged",
     "MoveFinished",
     "PromptClosed",
     "PromptOpened",
+    "ReconnectConfirmed",
+    "RobotFault",
     "SessionEnded",
     "SessionStarted",
     "StateSnapshot",
@@ -267,6 +271,48 @@ class LinkProblem(EventBody):
 
 
 @dataclass(frozen=True, slots=True)
+class RobotFault(EventBody):
+    """The robot reported a FAULT (PROTOCOL.md ``code`` name, its text): the robot was
+    stopped and the controller paused; ``latched``: every move is refused until an operator
+    acknowledges it (``server.faults``)."""
+
+    kind: ClassVar[str] = "robot_fault"
+    code: str
+    text: str
+    latched: bool
+
+
+@dataclass(frozen=True, slots=True)
+class FaultAcknowledged(EventBody):
+    """An operator or experimenter acknowledged the faults ``codes``."""
+
+    kind: ClassVar[str] = "fault_acknowledged"
+    codes: tuple[str, ...]
+    by: str
+
+
+@dataclass(frozen=True, slots=True)
+class LinkReconnected(EventBody):
+    """The robot's link came back after it was lost: the robot was stopped and waits for an
+    operator to ``confirm_reconnect`` (its odometry may have been reset)."""
+
+    kind: ClassVar[str] = "link_reconnected"
+    port: str
+    detail: str
+    reconnects: int
+
+
+@dataclass(frozen=True, slots=True)
+class ReconnectConfirmed(EventBody):
+    """An operator confirmed a reconnect: ``map`` ``keep`` (re-anchored on the robot's pose)
+    or ``clear`` (a fresh belief map)."""
+
+    kind: ClassVar[str] = "reconnect_confirmed"
+    map: str
+    by: str
+
+
+@dataclass(frozen=True, slots=True)
 class StateSnapshot(EventBody):
     """The console's state now (telemetry, latest-value-wins): ``state`` on the wire."""
 
@@ -290,6 +336,10 @@ class StateSnapshot(EventBody):
     last_command_id: int | None
     utilities: tuple[tuple[str, float], ...] | None = None
     direction: str | None = None
+    faults: tuple[tuple[str, str, bool], ...] = ()
+    """The unacknowledged robot faults: ``(code, text, latched)`` each, oldest first."""
+    waiting_for_operator: str | None = None
+    """``reconnect`` (confirm_reconnect is due), ``fault`` (ack_fault is due) or ``None``."""
 
 
 @dataclass(frozen=True, eq=False, slots=True)

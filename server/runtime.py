@@ -10,7 +10,15 @@ Safety lives here too. A second task, the watch, ticks every ``tick_s``: it stop
 explicitly when the driving client goes silent for ``deadman_s`` while a teleop step is
 armed, keeps the bridge's own deadman fed while this loop is alive, and publishes ``state``
 telemetry at ``state_hz``. A disconnect, a release of control or a ``stop`` command stops
-the robot at once, mid-step if need be; nothing moves again without a fresh command.
+the robot at once, mid-step if need be; nothing moves again without a fresh command. The
+deadman is armed while a teleop step is queued or under way, and disarmed when it finished.
+
+The robot's own reports reach the loop too. A FAULT stops the robot and pauses the
+controller until an operator acknowledges it; a latching one (``server.faults``) refuses
+every move until then. A link that came back after it was lost stops the robot and holds
+everything (teleop and the controller) until an operator confirms the reconnect, keeping the
+belief map (re-anchored on the pose the robot reports) or clearing it. A link problem is
+published when it starts or changes, not at every retry.
 """
 
 from __future__ import annotations
@@ -19,15 +27,16 @@ import asyncio
 import contextlib
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Coroutine
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 import sim
 from robot_bridge.bridge import Bridge, BridgeEvent
-from robot_bridge.errors import BridgeError
+from robot_bridge.errors import BridgeError, LinkLostError, NotConnectedError
+from robot_bridge.serial import messages as serial_messages
 from robot_bridge.sim_driver import SimDriver
-from robot_bridge.types import Action, MoveResult, SensorFrame
+from robot_bridge.types import Action, LinkEvent, LinkState, MoveResult, SensorFrame
 from server.control import Client, ControlAuthority, Deadman, EStopLatch, Role
 from server.deliberation.belief import BeliefMap
 from server.deliberation.decisions import (
@@ -53,13 +62,17 @@ from server.events import (
     Event,
     EventBody,
     EventBus,
+    FaultAcknowledged,
     FrameSensed,
     LinkProblem,
+    LinkReconnected,
     MapChanged,
     ModeChanged,
     MoveFinished,
     PromptClosed,
     PromptOpened,
+    ReconnectConfirmed,
+    RobotFault,
     SessionEnded,
     SessionStarted,
     StateSnapshot,
@@ -68,6 +81,7 @@ from server.events import (
     VideoCaptured,
     WeightsChanged,
 )
+from server.faults import FaultBoard, latches
 from server.robots import RobotFactory
 
 __all__ = [
@@ -148,6 +162,17 @@ class TeleopCommand:
 
 
 _FAILED = (MoveResult.COLLIDED, MoveResult.FELL)
+MAP_CHOICES = ("keep", "clear")
+"""What ``confirm_reconnect`` does with the belief map: keep it (re-anchored on the pose the
+robot reports now) or clear it (a fresh controller and map)."""
+
+
+def _trouble_kind(error: BridgeError) -> str:
+    """What a link problem is, for publishing it once: a link that is down says so in two
+    ways (lost under a command, not connected after), one problem."""
+    if isinstance(error, LinkLostError | NotConnectedError):
+        return "link_down"
+    return type(error).__name__
 
 
 class Runtime:
@@ -184,6 +209,7 @@ class Runtime:
         self.control = ControlAuthority()
         self.estop = EStopLatch()
         self.deadman = Deadman(self.config.deadman_s, clock=clock)
+        self.faults = FaultBoard(clock=clock)
         self.clients: list[Client] = []
         self.loop: asyncio.AbstractEventLoop | None = None
         self._controller_factory = controller_factory
@@ -204,8 +230,13 @@ class Runtime:
         self._frame_fresh = False
         self._tasks: list[asyncio.Task[None]] = []
         self._recorders: list[asyncio.Task[None]] = []
-        self._side_tasks: set[asyncio.Task[Event]] = set()
+        self._side_tasks: set[asyncio.Task[Any]] = set()
         self._closing = False
+        self._reconnect: LinkReconnected | None = None
+        """The reconnect an operator has yet to confirm; everything holds until then."""
+        self._link_lost = False
+        self._link_problem: str | None = None
+        """The kind of the link problem last published (published again only on a change)."""
         self.counts: dict[str, int] = dict.fromkeys(
             (
                 "moves",
@@ -220,6 +251,7 @@ class Runtime:
             0,
         )
         bridge.on_event = self._on_bridge_event
+        self._attach(bridge.driver)
 
     # -- life ---------------------------------------------------------------------------------
     async def start(self) -> None:
@@ -365,6 +397,7 @@ class Runtime:
             return
         self.control.require(client, f"teleop {action.value}")
         self.estop.require_clear(f"teleop {action.value}")
+        self._require_may_move(f"teleop {action.value}")
         if not self.operator_may_drive:
             raise CommandError(
                 f"teleop {action.value} refused: in {self._mode.value} the robot drives itself; "
@@ -376,6 +409,63 @@ class Runtime:
         self.deadman.arm(client)
         if superseded is not None:
             await self._drop(superseded, "superseded by a newer command")
+        self._wake.set()
+
+    def _require_may_move(self, what: str) -> None:
+        """Raise while a latching fault or an unconfirmed reconnect holds the robot."""
+        reconnect = self._reconnect
+        if reconnect is not None:
+            raise CommandError(
+                f"{what} refused: the link to {reconnect.port} came back after it was lost "
+                "and the robot's odometry may have been reset; an operator must confirm the "
+                'reconnect first (confirm_reconnect with map "keep" or "clear")',
+                code="waiting_for_operator",
+            )
+        self.faults.require_clear(what)
+
+    @property
+    def held(self) -> bool:
+        """Whether the controller is paused: a fault to acknowledge or a reconnect to
+        confirm (an open prompt stays open)."""
+        return self._reconnect is not None or bool(self.faults.active)
+
+    async def acknowledge_fault(self, client: Client, code: str | None = None) -> None:
+        """An operator or experimenter acknowledges the robot's fault ``code`` (``None``:
+        all); once none is left, moves are allowed and the controller goes on."""
+        cleared = self.faults.acknowledge(client, code)
+        await self.bus.publish(FaultAcknowledged(tuple(f.code for f in cleared), client.label))
+        self._snapshot_due = True
+        self._wake.set()
+
+    async def confirm_reconnect(self, client: Client, map_choice: str) -> None:
+        """An operator or experimenter confirms a reconnect: ``keep`` the belief map and
+        accept the robot's pose as it reports it now, or ``clear`` it (a fresh controller,
+        the open prompt withdrawn). Nothing moves until a fresh command or decision."""
+        if client.role is Role.OBSERVER:
+            raise NotPermittedError(
+                f"{client.label} is an observer and may not confirm a reconnect; an operator "
+                "or experimenter does",
+                code="observer_cannot_confirm",
+            )
+        if map_choice not in MAP_CHOICES:
+            raise CommandError(
+                f"confirm_reconnect map {map_choice!r} is neither 'keep' nor 'clear'",
+                code="bad_map_choice",
+            )
+        if self._reconnect is None:
+            raise CommandError("no reconnect waits to be confirmed", code="no_reconnect_pending")
+        async with self._lock:
+            if map_choice == "clear":
+                await self._close_prompt(None, "withdrawn: the map was cleared after a reconnect")
+                self.controller = self._controller_factory(self.scene, self._mode, self._weights)
+                self._closed_prompts.clear()
+            self._frame = None
+            self._frame_fresh = False
+            self._reconnect = None
+        if map_choice == "clear":
+            await self.bus.publish(MapChanged(self.map_cells()))
+        await self.bus.publish(ReconnectConfirmed(map_choice, client.label))
+        self._snapshot_due = True
         self._wake.set()
 
     @property
@@ -524,6 +614,7 @@ class Runtime:
         async with self._lock:
             await self._close_prompt(None, "withdrawn: " + why)
             await self.bus.publish(SessionEnded(why))
+            self._attach(driver)
             try:
                 await self.bridge.switch(driver)
             except BridgeError as error:
@@ -539,6 +630,9 @@ class Runtime:
             self._session_over = False
             self._frame = None
             self._frame_fresh = False
+            self.faults.clear()
+            self._reconnect = None
+            self._link_problem = None
             for key in self.counts:
                 self.counts[key] = 0
             await self.bus.publish(self._session_started())
@@ -583,6 +677,14 @@ class Runtime:
                 if utility is not None and utility.direction is not None
                 else None
             ),
+            faults=tuple((f.code, f.text, f.latched) for f in self.faults.active),
+            waiting_for_operator=(
+                "reconnect"
+                if self._reconnect is not None
+                else "fault"
+                if self.faults.active
+                else None
+            ),
         )
 
     def map_cells(self) -> tuple[tuple[int, int, int], ...]:
@@ -601,15 +703,26 @@ class Runtime:
                     async with self._lock:
                         idle = await self._step()
                 except BridgeError as error:
-                    await self.bus.publish(LinkProblem(f"{type(error).__name__}: {error}"))
+                    await self._link_trouble(
+                        _trouble_kind(error), f"{type(error).__name__}: {error}"
+                    )
                     await self._wait(0.5)
                     continue
                 except ConsoleError as error:
-                    await self.bus.publish(LinkProblem(f"step refused: {error}"))
+                    await self._link_trouble(error.code, f"step refused: {error}")
+                else:
+                    self._link_problem = None
             if idle:
                 await self._wait(self.config.idle_s)
             else:
                 await asyncio.sleep(0)  # at full speed, let the operators' messages in
+
+    async def _link_trouble(self, kind: str, detail: str) -> None:
+        """Publish a link problem when it starts or changes kind, not at every retry."""
+        if kind == self._link_problem:
+            return
+        self._link_problem = kind
+        await self.bus.publish(LinkProblem(detail))
 
     async def _wait(self, seconds: float) -> None:
         with contextlib.suppress(TimeoutError):
@@ -634,6 +747,15 @@ class Runtime:
             await self._sense()  # the look after a move, before anything else
         if self.operator_may_drive:
             command, self._command = self._command, None
+            if command is not None and self._reconnect is None and self.faults.latched:
+                # Held since it was accepted: refused, never carried out later by itself.
+                self._disarm_after(command)
+                await self._drop(command, "a robot fault holds every move")
+                command = None
+            elif command is not None and self._reconnect is not None:
+                self._disarm_after(command)
+                await self._drop(command, "the robot waits for an operator after a reconnect")
+                command = None
             if command is None:
                 await self._sense_if_stale()
                 return True
@@ -642,6 +764,8 @@ class Runtime:
             await self._operator_step(command)
             return False
         await self._sense_if_stale()
+        if self.held:
+            return True  # paused: nothing is decided until an operator acknowledges
         decision = self.controller.decide()
         await self._sync_prompt()
         if decision is None:
@@ -651,6 +775,11 @@ class Runtime:
             if decision.action is Action.STOP:
                 await self.bridge.stop()
                 return False
+            if self.held:
+                # A fault or a reconnect came while the decision was published: not carried
+                # out, and the controller hears that it did not happen.
+                self.controller.feedback(decision.action, MoveResult.STOPPED)
+                return True
             try:
                 result = await self._execute(decision.action, "controller", None)
             except BridgeError:
@@ -711,6 +840,7 @@ class Runtime:
     async def _operator_step(self, command: TeleopCommand) -> None:
         age = self.clock() - command.received
         if age > self.config.command_max_age_s:
+            self._disarm_after(command)
             await self._drop(
                 command,
                 f"{age * 1000:.0f} ms old when the robot was free "
@@ -729,11 +859,22 @@ class Runtime:
             result = await self._execute(command.action, "operator", command.command_id)
         finally:
             self._running_command = None
+            self._disarm_after(command)
         self.controller.learn_from_operator(command.action, result)
         self._last_command_id = command.command_id
         # The look after the move at once: the state that answers the command goes out with
         # the map it changed, without a turn of the loop (other tasks' work) in between.
         await self._sense()
+
+    def _disarm_after(self, command: TeleopCommand) -> None:
+        """``command``'s step is over (done, refused or dropped): the deadman stands down
+        unless its client has queued the next step, so ``deadman_stops`` counts only stops
+        of a robot that was, or was about to be, moving."""
+        queued = self._command
+        if self.deadman.client is command.client and (
+            queued is None or queued.client is not command.client
+        ):
+            self.deadman.disarm()
 
     async def _execute(self, action: Action, by: str, command_id: int | None) -> MoveResult:
         self._snapshot_due = True
@@ -821,7 +962,66 @@ class Runtime:
             body = DeadmanStop("bridge", "bridge", event.detail)
         else:
             body = BridgeChanged(event.driver, event.detail)
-        if self.loop is not None:
-            task = self.loop.create_task(self.bus.publish(body))
-            self._side_tasks.add(task)
-            task.add_done_callback(self._side_tasks.discard)
+        self._spawn(self.bus.publish(body))
+
+    def _spawn(self, work: Coroutine[Any, Any, Any]) -> None:
+        """Run ``work`` on the loop beside the others (from a driver's or bridge's hook)."""
+        if self.loop is None:
+            work.close()
+            return
+        task = self.loop.create_task(work)
+        self._side_tasks.add(task)
+        task.add_done_callback(self._side_tasks.discard)
+
+    # -- the robot's own reports ----------------------------------------------------------------
+    def _attach(self, driver: Any) -> None:
+        """Hear ``driver``'s FAULTs and link changes, where it reports them (a serial robot
+        does: ``on_fault``, ``on_state``; the simulator has neither)."""
+        self._link_lost = False
+        if hasattr(driver, "on_fault"):
+            driver.on_fault = self._on_robot_fault
+        if hasattr(driver, "on_state"):
+            driver.on_state = self._on_link_state
+
+    def _on_robot_fault(self, fault: serial_messages.Fault) -> None:
+        # Held at once, before any other step or command can run; the STOP follows.
+        self.faults.report(serial_messages.FaultCode(fault.code), fault.text)
+        self._command = None
+        self._snapshot_due = True
+        self._spawn(self._fault_stop(fault))
+
+    async def _fault_stop(self, fault: serial_messages.Fault) -> None:
+        code = serial_messages.FaultCode(fault.code)
+        await self._hold_stop()
+        log.warning("robot fault %s: %s", code.name, fault.text)
+        await self.bus.publish(RobotFault(code.name, fault.text, latches(code)))
+        self._snapshot_due = True
+        self._wake.set()
+
+    async def _hold_stop(self) -> None:
+        """The STOP of a fault or a reconnect: not the deadman's (not counted as one), but a
+        step it armed is over and nothing it queued runs."""
+        self._command = None
+        self.deadman.disarm()
+        with contextlib.suppress(BridgeError):
+            await self.bridge.stop()
+
+    def _on_link_state(self, event: LinkEvent) -> None:
+        if event.state is LinkState.LOST:
+            self._link_lost = True
+            self._command = None
+        elif event.state is LinkState.CONNECTED and self._link_lost:
+            self._link_lost = False
+            self._command = None
+            body = LinkReconnected(event.port, event.detail, self.bridge.driver.health().reconnects)
+            self._reconnect = body
+            self._snapshot_due = True
+            self._spawn(self._reconnected(body))
+
+    async def _reconnected(self, body: LinkReconnected) -> None:
+        await self._hold_stop()
+        self._link_problem = None
+        log.warning("robot link back (%s): waiting for an operator", body.detail)
+        await self.bus.publish(body)
+        self._snapshot_due = True
+        self._wake.set()

@@ -179,6 +179,7 @@ class SerialDriver:
             lost_packets=self._decoder.lost,
             last_heard=self._last_heard,
             reconnects=self._reconnects,
+            resyncs=self._decoder.seq.resyncs,
         )
 
     async def connect(self) -> RobotInfo:

@@ -4,7 +4,9 @@
 behind it, answering every host packet as the reference firmware does: HELLO_ACK, ACK with
 BUSY / BAD_PAYLOAD / ESTOPPED, MOVE_DONE with every result, the e-stop latch, the 500 ms
 watchdog with FAULT WATCHDOG, STATUS at 10 Hz, chunked scans. It can throttle what it sends
-to a baud rate and inject byte corruption, byte loss and latency, in both directions.
+to a baud rate and inject byte corruption, byte loss and latency, in both directions, and
+raise any FAULT on demand (``inject_fault``: a motor driver tripping, a sensor failing, the
+battery running low), as a tester would with a real robot's diagnostic switch.
 
 One thread runs the robot (reads the port, acts, ticks the clock); one thread writes, so that
 throttling and latency never delay the robot's reactions.
@@ -93,6 +95,14 @@ class EmulatorConfig:
     link_path: Path | None = None
     """A stable symlink to the pseudo-terminal, kept across ``unplug``/``replug``, as
     ``/dev/serial/by-id`` is for a USB robot."""
+
+
+_FAULT_TEXT = {
+    m.FaultCode.WATCHDOG: "no valid packet in time; motors stopped",
+    m.FaultCode.MOTOR: "motor driver fault (over-current); motors stopped",
+    m.FaultCode.SENSOR: "depth sensor not answering",
+    m.FaultCode.LOW_BATTERY: "battery low; motors stopped",
+}
 
 
 def odometry_of(origin: Pose, pose: Pose, cell_mm: int) -> tuple[int, int, int]:
@@ -222,6 +232,21 @@ class RobotEmulator:
                 with contextlib.suppress(OSError):
                     os.close(fd)
         self._master = self._slave = None
+
+    def inject_fault(self, code: m.FaultCode, text: str = "") -> m.Fault:
+        """Raise FAULT ``code`` now, as the firmware would on detecting it; returns it.
+
+        The motors stop first (a move under way ends with MOVE_DONE ``STOPPED``), as the
+        reference firmware does on any fault; the robot goes on answering and accepts MOVEs
+        again (PROTOCOL.md leaves refusing them to the host). ``text`` defaults to a
+        description of the code. Safe to call from any thread.
+        """
+        fault = m.Fault(code, text or _FAULT_TEXT[code])
+        with self._lock:
+            self._end_move(MoveResult.STOPPED)
+            self.faults.append(fault)
+            self._send(fault)
+        return fault
 
     # -- the robot ----------------------------------------------------------------------
     def _robot_loop(self) -> None:

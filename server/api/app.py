@@ -13,7 +13,7 @@ from starlette.exceptions import HTTPException
 from starlette.routing import Route
 
 from server.api import ws
-from server.api.routes import bridge, config, estop, mode, protocol, scene, status
+from server.api.routes import bridge, config, estop, faults, mode, protocol, scene, status
 from server.errors import (
     AuthError,
     ConsoleError,
@@ -125,7 +125,7 @@ def create_app(
             headers=error.headers,
         )
 
-    for router in (status, config, mode, bridge, estop, scene, protocol):
+    for router in (status, config, mode, bridge, estop, faults, scene, protocol):
         app.include_router(router.router, prefix="/api")
     app.include_router(ws.router)
     for page in routers:

@@ -47,6 +47,8 @@ PROTOCOL_VERSION = 1
 TeleopAction = Literal["forward", "backward", "rotate_left", "rotate_right", "stop"]
 ModeName = Literal["teleop", "semi_auto", "autonomous"]
 Answer = Literal["tag", "reject", "N", "E", "S", "W", "take_control"]
+FaultName = Literal["WATCHDOG", "MOTOR", "SENSOR", "LOW_BATTERY"]
+MapChoice = Literal["keep", "clear"]
 
 
 def _not_bool(value: Any) -> Any:
@@ -145,6 +147,24 @@ class ResetEStop(_Request):
     type: Literal["reset_estop"]
 
 
+class AckFault(_Request):
+    """Acknowledge the robot's fault ``code`` (omitted: every active one); moves are allowed
+    and the controller goes on once none is left. Operator or experimenter, no control
+    needed; observers may not."""
+
+    type: Literal["ack_fault"]
+    code: FaultName | None = None
+
+
+class ConfirmReconnect(_Request):
+    """After the robot's link came back: ``keep`` the belief map (the robot's pose is taken
+    as it reports it now) or ``clear`` it (a fresh map). Until then nothing moves. Operator
+    or experimenter, no control needed; observers may not."""
+
+    type: Literal["confirm_reconnect"]
+    map: MapChoice
+
+
 class Ping(_Request):
     """Keep the link alive (the driving client: at least every 200 ms while a step runs)."""
 
@@ -162,6 +182,8 @@ ClientMessage = Annotated[
     | SetWeights
     | EStop
     | ResetEStop
+    | AckFault
+    | ConfirmReconnect
     | Ping,
     Field(discriminator="type"),
 ]
@@ -177,6 +199,8 @@ CLIENT_TYPES = (
     "set_weights",
     "estop",
     "reset_estop",
+    "ack_fault",
+    "confirm_reconnect",
     "ping",
 )
 
@@ -213,6 +237,14 @@ class ControlState(_Message):
     you: bool
 
 
+class FaultModel(_Message):
+    """A robot fault nobody has acknowledged yet."""
+
+    code: FaultName
+    text: str = Field(description="The robot's own words: show them as text, never as markup.")
+    latched: bool = Field(description="Every move is refused until it is acknowledged.")
+
+
 class State(_Message):
     """The console's state (at ``state_hz``, and at once after each of your commands)."""
 
@@ -234,6 +266,12 @@ class State(_Message):
     last_command_id: int | None
     utilities: dict[str, float] | None
     direction: str | None
+    faults: list[FaultModel] = Field(
+        description="The robot's unacknowledged faults, oldest first (show a banner)."
+    )
+    waiting_for_operator: Literal["fault", "reconnect"] | None = Field(
+        description="What holds the robot: ack_fault or confirm_reconnect is due; null: none."
+    )
 
 
 class MapUpdate(_Message):
@@ -419,6 +457,11 @@ def state_message(event: Event, body: StateSnapshot, client_label: str | None) -
         last_command_id=body.last_command_id,
         utilities=dict(body.utilities) if body.utilities is not None else None,
         direction=body.direction,
+        faults=[
+            FaultModel(code=code, text=text, latched=latched)  # type: ignore[arg-type]
+            for code, text, latched in body.faults
+        ],
+        waiting_for_operator=body.waiting_for_operator,  # type: ignore[arg-type]
     )
 
 

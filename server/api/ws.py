@@ -322,4 +322,8 @@ class _Connection:
             await runtime.engage_estop(client)
         elif kind == "reset_estop":
             await runtime.reset_estop(client)
+        elif kind == "ack_fault":
+            await runtime.acknowledge_fault(client, message.code)
+        elif kind == "confirm_reconnect":
+            await runtime.confirm_reconnect(client, message.map)
         return None

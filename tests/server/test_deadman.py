@@ -1,6 +1,7 @@
 """The deadman, measured on real sockets with the simulator: a driving client that goes away,
-falls silent or lets go gets the robot an explicit STOP within 500 ms, and nothing moves
-again without a fresh command."""
+falls silent or lets go while a step is under way gets the robot an explicit STOP within
+500 ms, and nothing moves again without a fresh command. A step that finished disarms it
+(tests/security/test_link_health.py): the robot stands, there is nothing to stop."""
 
 from __future__ import annotations
 
@@ -21,6 +22,8 @@ from tests.server.console_helpers import (
 
 TRIES = 20
 LIMIT_S = 0.5
+LONG_MOVE_S = 5.0
+"""Longer than any try: the step the client drives is still under way when it goes."""
 
 
 async def _stop_after(console: Console, count: int, *, timeout: float = 3.0) -> float:
@@ -44,7 +47,7 @@ async def _drive_a_little(ws: WsClient) -> float:
 
 
 def test_closing_the_socket_mid_teleop_stops_the_robot_within_500_ms_20_of_20() -> None:
-    console = make_console()  # the simulator at full speed
+    console = make_console(move_seconds=LONG_MOVE_S)
 
     async def main() -> list[float]:
         latencies = []
@@ -66,7 +69,7 @@ def test_closing_the_socket_mid_teleop_stops_the_robot_within_500_ms_20_of_20() 
 
 
 def test_a_silent_driver_gets_the_robot_stopped_within_500_ms_20_of_20() -> None:
-    console = make_console()
+    console = make_console(move_seconds=LONG_MOVE_S)
 
     async def main() -> list[float]:
         late = []
@@ -81,9 +84,12 @@ def test_a_silent_driver_gets_the_robot_stopped_within_500_ms_20_of_20() -> None
                 late.append(stopped_at - (last_sent + 0.5))
                 event = await ws.expect("event", lambda m: m["kind"] == "deadman_stop")
                 assert event["data"]["reason"] == "silent"
-                assert len(console.driver.moves) == moves + 4  # every step, then none
+                await ws.expect("event", lambda m: m["kind"] == "move_finished")
+                # The step under way was stopped; the one queued behind it never ran.
+                assert len(console.driver.moves) == moves + 1
+                assert console.driver.moves[-1][2] is MoveResult.STOPPED
                 await asyncio.sleep(0.1)
-                assert len(console.driver.moves) == moves + 4  # no resume by itself
+                assert len(console.driver.moves) == moves + 1  # no resume by itself
         return late
 
     late = run(main())

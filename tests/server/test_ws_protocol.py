@@ -466,5 +466,7 @@ def test_the_schema_covers_every_client_message_type() -> None:
         "set_weights",
         "estop",
         "reset_estop",
+        "ack_fault",
+        "confirm_reconnect",
         "ping",
     }

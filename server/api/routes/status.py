@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import time
+
 from fastapi import APIRouter
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 
 from server.api.deps import AnyRole, RuntimeDep
-from server.api.protocol import PoseModel
+from server.api.protocol import FaultModel, PoseModel
 from server.api.routes._errors import responses
+from server.runtime import Runtime
 
 router = APIRouter(tags=["status"])
 
@@ -21,6 +24,44 @@ class SceneOut(BaseModel):
     height: int
 
 
+class LinkHealthOut(BaseModel):
+    """The robot link's counters, added up over reconnects (the simulator has only ``state``
+    and ``packets_sent``, its moves)."""
+
+    state: str
+    packets_sent: int
+    packets_received: int = Field(description="Valid packets (frames) from the robot.")
+    crc_errors: int
+    framing_errors: int = Field(
+        description="Packets dropped for anything but the CRC (COBS, length, version, type)."
+    )
+    bad_payloads: int
+    lost_packets: int = Field(description="Gaps in the robot's seq.")
+    resyncs: int = Field(description="Times the robot's seq jumped back (it restarted).")
+    reconnects: int
+    last_heard_s: float | None = Field(
+        description="Seconds since the last valid packet; null before the first."
+    )
+
+
+def link_health(runtime: Runtime) -> LinkHealthOut:
+    """The active driver's link counters now."""
+    health = runtime.bridge.driver.health()
+    heard = health.last_heard
+    return LinkHealthOut(
+        state=health.state.value,
+        packets_sent=health.packets_sent,
+        packets_received=health.packets_received,
+        crc_errors=health.crc_errors,
+        framing_errors=health.framing_errors,
+        bad_payloads=health.bad_payloads,
+        lost_packets=health.lost_packets,
+        resyncs=health.resyncs,
+        reconnects=health.reconnects,
+        last_heard_s=None if heard is None else round(max(0.0, time.monotonic() - heard), 3),
+    )
+
+
 class StatusOut(BaseModel):
     """The console's state (the same figures as the WebSocket's ``state``)."""
 
@@ -30,11 +71,14 @@ class StatusOut(BaseModel):
     estop: bool
     driver: str
     link: str
+    link_health: LinkHealthOut
     coverage: float
     victims: list[tuple[int, int]]
     counts: dict[str, int]
     done: bool
     pending_prompt: int | None
+    faults: list[FaultModel]
+    waiting_for_operator: str | None
     scene: SceneOut
     clients: int
     viser_port: int | None
@@ -52,11 +96,17 @@ async def get_status(runtime: RuntimeDep, _caller: AnyRole) -> StatusOut:
         estop=snap.estop,
         driver=snap.driver,
         link=snap.link,
+        link_health=link_health(runtime),
         coverage=snap.coverage,
         victims=list(snap.victims),
         counts=dict(snap.counts),
         done=snap.done,
         pending_prompt=snap.pending_prompt,
+        faults=[
+            FaultModel(code=code, text=text, latched=latched)  # type: ignore[arg-type]
+            for code, text, latched in snap.faults
+        ],
+        waiting_for_operator=snap.waiting_for_operator,
         scene=SceneOut(
             name=runtime.scene.name,
             start=runtime.start_index,

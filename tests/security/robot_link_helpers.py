@@ -1,0 +1,81 @@
+"""A console on the real serial stack: the firmware emulator behind a pseudo-terminal (with a
+stable symlink, as ``/dev/serial/by-id`` is), the ``SerialDriver`` the console's own
+``RobotFactory`` makes, and the scripted controller of the server's tests."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import sim
+from robot_bridge.bridge import Bridge
+from robot_bridge.serial import messages as m
+from robot_bridge.serial.emulator import EmulatorConfig, RobotEmulator
+from robot_bridge.types import Action
+from server.deliberation.decisions import ActionDecision, Decision, Mode
+from server.deliberation.exploration import ExplorationWeights
+from server.robots import RobotFactory
+from server.runtime import Runtime, RuntimeConfig
+from sim.sensors import Sensors
+from tests.server.console_helpers import COURSE, Console, ScriptedController
+
+__all__ = ["moves_of", "serial_console", "spinning", "start_robot", "wait_for"]
+
+
+def start_robot(link: Path, *, move_seconds: float = 0.05) -> RobotEmulator:
+    """A fresh emulated robot at the course's start, reachable at ``link``."""
+    scene = sim.parse_scene(COURSE)
+    world = sim.World(scene, 0, seed=1)
+    robot = RobotEmulator(
+        world, Sensors(scene, seed=2), EmulatorConfig(move_seconds=move_seconds, link_path=link)
+    )
+    robot.start()
+    return robot
+
+
+def spinning(count: int = 1000) -> list[Decision]:
+    """A controller script that turns on the spot: every move ends DONE, anywhere."""
+    return [ActionDecision(Action.ROTATE_LEFT, "spin") for _ in range(count)]
+
+
+def moves_of(robot: RobotEmulator) -> int:
+    """How many MOVEs the emulated robot took on."""
+    return sum(isinstance(message, m.Move) for _, message in list(robot.executed))
+
+
+def serial_console(
+    link: Path, *, mode: Mode, script: list[Decision] | None = None
+) -> tuple[Console, RobotEmulator]:
+    """A runtime driving the emulated robot at ``link`` through ``RobotFactory.serial``."""
+    robot = start_robot(link)
+    scene = sim.parse_scene(COURSE)
+    driver = RobotFactory().serial(str(link), 115200, scene, 0)
+    console = Console(scene, None, None)  # type: ignore[arg-type]
+    scripted = list(script or ())
+
+    def controller(s: sim.Scene, md: Mode, w: ExplorationWeights) -> ScriptedController:
+        made = ScriptedController(
+            s.width,
+            s.height,
+            cell_m=s.cell_m,
+            mode=md,
+            weights=w,
+            script=scripted if not console.controllers else spinning(),
+        )
+        console.controllers.append(made)
+        return made
+
+    console.runtime = Runtime(
+        Bridge(driver, quiet_s=1.0), scene, controller, mode=mode, config=RuntimeConfig()
+    )
+    return console, robot
+
+
+async def wait_for(what: str, check: Callable[[], bool], timeout: float = 5.0) -> None:
+    """Poll ``check`` until it holds; fail naming ``what`` after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while not check():
+        assert time.monotonic() < deadline, f"{what}: not within {timeout} s"
+        await asyncio.sleep(0.01)
