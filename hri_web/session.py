@@ -23,7 +23,7 @@ from hri_web.panels.control import ControlPanel
 from hri_web.panels.map import MapView, legend_html
 from hri_web.panels.prompts import PromptPanel
 from hri_web.panels.sensors import IrPanel, SensorPanel
-from hri_web.panels.session import SessionPanel, StatusPanel
+from hri_web.panels.session import AlertPanel, SessionPanel, StatusPanel
 from robot_bridge.types import Action
 from server.control import Client, Role
 from server.deliberation.decisions import Mode, PromptResponse
@@ -48,6 +48,8 @@ class _Views:
         scene = runtime.scene
         gui.main_panel.dock_right()
         gui.main_panel.set_width(console.rates.panel_width)
+        # The banner first: a robot fault or a reconnect is the first thing a tab shows.
+        self.alert = AlertPanel(gui, session, may_answer=role.may_drive)
         self.prompt = PromptPanel(gui, session.answer, may_answer=role.may_drive)
         gui.add_markdown(f"You are **{session.label}**")
         with gui.add_folder("Control", order=1):
@@ -219,6 +221,7 @@ class ConsoleSession:
             if frame is not None:
                 views.map.apply_pose(frame.pose)
             views.map.apply_place(self._place)
+        views.alert.apply(snapshot)
         views.status.apply(snapshot, frame, self.label)
         views.session.apply(snapshot, mirror.session_started, mirror.session_name)
         for notice in changes.notices:
@@ -268,6 +271,19 @@ class ConsoleSession:
     def reset_estop(self) -> bool:
         """Clear the e-stop latch."""
         return self._command("Reset e-stop", self.console.runtime.reset_estop)
+
+    def acknowledge_fault(self) -> bool:
+        """Acknowledge every active robot fault."""
+        runtime = self.console.runtime
+        return self._command("Acknowledge fault", lambda c: runtime.acknowledge_fault(c))
+
+    def confirm_reconnect(self, map_choice: str) -> bool:
+        """After a reconnect: ``keep`` the belief map or ``clear`` it."""
+        runtime = self.console.runtime
+        return self._command(
+            f"Reconnect ({map_choice} the map)",
+            lambda c: runtime.confirm_reconnect(c, map_choice),
+        )
 
     def set_mode(self, mode: str) -> bool:
         """Switch the mode."""

@@ -1,15 +1,62 @@
-"""The status and session panels of one viser client: text only, re-sent when it changes."""
+"""The status and session panels of one viser client: text only, re-sent when it changes;
+and the alert banner at the top, with the buttons that answer it.
+
+Text that comes from the robot (a fault's words) is untrusted: it goes through
+``_markdown_text`` before it reaches viser's markdown.
+"""
 
 from __future__ import annotations
 
+import functools
+import html
+import re
 import time
+from collections.abc import Callable
+from typing import Any, Protocol
 
 import viser
 
 from robot_bridge.types import SensorFrame
 from server.events import StateSnapshot
 
-__all__ = ["SessionPanel", "StatusPanel", "session_text", "status_text"]
+__all__ = [
+    "AlertCommands",
+    "AlertPanel",
+    "SessionPanel",
+    "StatusPanel",
+    "alert_text",
+    "session_text",
+    "status_text",
+]
+
+_MARKDOWN_PUNCTUATION = re.compile(r"([\\`*_{}\[\]()#+\-.!|~])")
+
+
+def _markdown_text(text: str) -> str:
+    """``text`` shown as itself in viser's markdown: HTML-escaped, markdown punctuation
+    backslash-escaped, one line. The one place this is done here: swap it for
+    ``hri_web.text.markdown_text`` when that helper is in."""
+    line = " ".join(text.split())
+    # Markdown first: the entities html.escape makes (&#x27;) must keep their "#".
+    return html.escape(_MARKDOWN_PUNCTUATION.sub(r"\\\1", line), quote=True)
+
+
+def alert_text(snapshot: StateSnapshot | None) -> str:
+    """The banner: the robot's faults and what it waits for (markdown; empty when none)."""
+    if snapshot is None:
+        return ""
+    lines = []
+    for code, text, latched in snapshot.faults:
+        held = "every move is refused until acknowledged" if latched else "shown; teleop may drive"
+        lines.append(f"### ⚠ ROBOT FAULT {code}: {_markdown_text(text)}  ")
+        lines.append(f"{held}; the controller is paused until acknowledged.  ")
+    if snapshot.waiting_for_operator == "reconnect":
+        lines.append("### ⚠ ROBOT LINK RECONNECTED: waiting for an operator  ")
+        lines.append(
+            "Its odometry may have been reset. Keep the map (the robot's pose is taken as it "
+            "reports it now) or clear it; nothing moves until then."
+        )
+    return "\n".join(lines)
 
 
 def status_text(snapshot: StateSnapshot | None, frame: SensorFrame | None, you: str) -> str:
@@ -82,3 +129,49 @@ class SessionPanel:
         text = session_text(snapshot, started, name)
         if text != self.view.content:
             self.view.content = text
+
+
+class AlertCommands(Protocol):
+    """What the alert banner asks of its session."""
+
+    def acknowledge_fault(self) -> bool: ...
+    def confirm_reconnect(self, map_choice: str) -> bool: ...
+
+
+def _click(action: Callable[[], object]) -> Callable[[Any], None]:
+    def callback(_event: Any) -> None:
+        action()
+
+    return callback
+
+
+class AlertPanel:
+    """The banner at the top of one client, hidden while there is nothing to show; its
+    buttons only for a role that may answer (``may_answer``: operators, experimenters)."""
+
+    def __init__(self, gui: viser.GuiApi, commands: AlertCommands, *, may_answer: bool) -> None:
+        self.may_answer = may_answer
+        self.view = gui.add_markdown("", visible=False)
+        self.ack = gui.add_button("Acknowledge fault", color="orange", visible=False)
+        self.ack.on_click(_click(commands.acknowledge_fault))
+        self.keep = gui.add_button("Reconnect: keep the map", color="blue", visible=False)
+        self.keep.on_click(_click(functools.partial(commands.confirm_reconnect, "keep")))
+        self.clear = gui.add_button("Reconnect: clear the map", color="gray", visible=False)
+        self.clear.on_click(_click(functools.partial(commands.confirm_reconnect, "clear")))
+
+    def apply(self, snapshot: StateSnapshot | None) -> None:
+        """Show the banner and its buttons for ``snapshot`` (re-sent only on a change)."""
+        text = alert_text(snapshot)
+        if text != self.view.content:
+            self.view.content = text
+        _show(self.view, bool(text))
+        faults = snapshot is not None and bool(snapshot.faults)
+        reconnect = snapshot is not None and snapshot.waiting_for_operator == "reconnect"
+        _show(self.ack, self.may_answer and faults)
+        _show(self.keep, self.may_answer and reconnect)
+        _show(self.clear, self.may_answer and reconnect)
+
+
+def _show(handle: Any, visible: bool) -> None:
+    if handle.visible != visible:
+        handle.visible = visible
