@@ -106,6 +106,39 @@
     $("release").disabled = !s.control.you;
   }
 
+  // The robot's faults and a reconnect to confirm, at the top of the page. The fault's text
+  // is the robot's own words: it goes in with textContent, never as markup.
+  function renderAlert() {
+    const s = teleop.last;
+    const faults = s && s.faults ? s.faults : [];
+    const reconnect = Boolean(s && s.waiting_for_operator === "reconnect");
+    const box = $("alert-text");
+    box.replaceChildren();
+    for (const fault of faults) {
+      const line = document.createElement("div");
+      line.className = "title";
+      line.textContent = `⚠ ROBOT FAULT ${fault.code}: ${fault.text}`;
+      const held = document.createElement("div");
+      held.textContent = fault.latched
+        ? "Every move is refused until an operator acknowledges it."
+        : "Teleop may drive; the controller waits for an acknowledgement.";
+      box.append(line, held);
+    }
+    if (reconnect) {
+      const line = document.createElement("div");
+      line.className = "title";
+      line.textContent = "⚠ ROBOT LINK RECONNECTED: waiting for an operator";
+      const what = document.createElement("div");
+      what.textContent = "Its odometry may have been reset: keep the map or clear it. " +
+        "Nothing moves until then.";
+      box.append(line, what);
+    }
+    $("alert").style.display = faults.length || reconnect ? "block" : "none";
+    $("ack-fault").style.display = faults.length ? "" : "none";
+    $("reconnect-keep").style.display = reconnect ? "" : "none";
+    $("reconnect-clear").style.display = reconnect ? "" : "none";
+  }
+
   function renderPrompt() {
     const box = $("prompt");
     const prompt = teleop.prompt;
@@ -143,6 +176,7 @@
           teleop.pending = null;
         }
         renderStatus();
+        renderAlert();
         break;
       case "prompt":
         teleop.prompt = message;
@@ -162,6 +196,10 @@
         break;
       case "event":
         if (message.kind === "deadman_stop") log(`deadman stop: ${message.data.detail}`);
+        if (message.kind === "robot_fault") {
+          log(`robot fault ${message.data.code}: ${message.data.text}`);
+        }
+        if (message.kind === "link_reconnected") log("robot link back: confirm the reconnect");
         break;
       default:
         break;
@@ -187,6 +225,11 @@
   $("tag").addEventListener("click", () => answer("tag") || send({ type: "tag" }));
   $("estop").addEventListener("click", () => send({ type: "estop" }));
   $("reset").addEventListener("click", () => send({ type: "reset_estop" }));
+  $("ack-fault").addEventListener("click", () => send({ type: "ack_fault" }));
+  $("reconnect-keep").addEventListener("click",
+    () => send({ type: "confirm_reconnect", map: "keep" }));
+  $("reconnect-clear").addEventListener("click",
+    () => send({ type: "confirm_reconnect", map: "clear" }));
   for (const button of document.querySelectorAll(".drive button")) {
     button.addEventListener("click", () => drive(button.dataset.action));
   }
