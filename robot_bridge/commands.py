@@ -9,7 +9,7 @@ import asyncio
 import json
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -34,11 +34,21 @@ def robot_emulator(
     for_seconds: Annotated[
         float | None, typer.Option(help="Stop after this long (default: until Ctrl-C).")
     ] = None,
+    fault: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="Raise FAULT CODE SECONDS after the start, e.g. MOTOR@10 (WATCHDOG, MOTOR, "
+            "SENSOR, LOW_BATTERY); may be given more than once."
+        ),
+    ] = None,
 ) -> None:
     """Run a simulated robot behind a pseudo-terminal speaking PROTOCOL.md; print its port."""
     import sim
     from robot_bridge.serial.emulator import EmulatorConfig, RobotEmulator
+    from robot_bridge.serial.messages import FaultCode
     from sim.sensors import Sensors
+
+    planned = sorted(_planned_fault(spec, FaultCode) for spec in fault or ())
 
     picked = sim.resolve_scene(scene)
     world = sim.World(picked, start, seed=seed)
@@ -53,12 +63,36 @@ def robot_emulator(
     )
     with RobotEmulator(world, Sensors(picked, seed=seed), config) as robot:
         print(robot.port, flush=True)
+        started = time.monotonic()
         try:
-            deadline = None if for_seconds is None else time.monotonic() + for_seconds
+            deadline = None if for_seconds is None else started + for_seconds
             while deadline is None or time.monotonic() < deadline:
+                while planned and time.monotonic() - started >= planned[0][0]:
+                    code = planned.pop(0)[1]
+                    raised = robot.inject_fault(code)
+                    print(f"FAULT {code.name}: {raised.text}", flush=True)
                 time.sleep(0.1)
         except KeyboardInterrupt:
             pass
+
+
+def _planned_fault(spec: str, codes: Any) -> tuple[float, Any]:
+    """``CODE@SECONDS`` as ``(seconds, FaultCode)``; a clear error when it is not one."""
+    name, _, at = spec.partition("@")
+    try:
+        code = codes[name.strip().upper()]
+        seconds = float(at)
+    except (KeyError, ValueError):
+        raise typer.BadParameter(
+            f"--fault {spec!r}: give CODE@SECONDS, CODE one of "
+            f"{', '.join(c.name for c in codes)}, e.g. MOTOR@10",
+            param_hint="--fault",
+        ) from None
+    if not seconds >= 0:
+        raise typer.BadParameter(
+            f"--fault {spec!r}: SECONDS must be 0 or more", param_hint="--fault"
+        )
+    return seconds, code
 
 
 def robot_check(

@@ -11,7 +11,9 @@ import typer
 from typer.testing import CliRunner
 
 from robot_bridge.commands import robot_check
-from tests.robot_bridge.conftest import EmulatorFactory
+from robot_bridge.serial import messages as m
+from robot_bridge.serial.driver import SerialDriver
+from tests.robot_bridge.conftest import EmulatorFactory, run
 
 _EMULATOR = (
     "import typer; from robot_bridge.commands import robot_emulator; typer.run(robot_emulator)"
@@ -96,3 +98,43 @@ def test_robot_check_on_a_missing_port_fails_naming_it(tmp_path: Path) -> None:
     result = CliRunner().invoke(_check_app(), ["--port", str(tmp_path / "nothing")])
     assert result.exit_code == 1
     assert "nothing" in result.output and "FAIL" in result.output
+
+
+def test_the_emulator_command_raises_the_faults_it_is_told_to() -> None:
+    emulator = subprocess.Popen(
+        [sys.executable, "-c", _EMULATOR, "--fault", "SENSOR@0.5", "--for-seconds", "30"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+
+    async def main(port: str) -> list[m.Fault]:
+        heard: list[m.Fault] = []
+        driver = SerialDriver(port, on_fault=heard.append)
+        await driver.connect()
+        try:
+            await driver.wait_fault(m.FaultCode.SENSOR, timeout=10)
+        finally:
+            await driver.close()
+        return heard
+
+    try:
+        assert emulator.stdout is not None
+        heard = run(main(emulator.stdout.readline().strip()))
+        assert [f.code for f in heard] == [m.FaultCode.SENSOR]
+        assert emulator.stdout.readline().startswith("FAULT SENSOR: ")
+    finally:
+        emulator.terminate()
+        emulator.wait(5)
+        if emulator.stdout is not None:
+            emulator.stdout.close()
+
+
+def test_the_emulator_command_refuses_a_fault_it_does_not_know() -> None:
+    done = subprocess.run(
+        [sys.executable, "-c", _EMULATOR, "--fault", "FIRE@1", "--for-seconds", "1"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert done.returncode == 2
+    assert "FIRE@1" in done.stderr and "MOTOR@10" in done.stderr
