@@ -166,4 +166,6 @@ def test_a_tab_that_goes_away_while_driving_frees_control(page: Page, served: Se
         "control to be dropped", lambda: (s := served.status())["holder"] is None and s
     )
     assert status["clients"] == 0
-    assert status["counts"]["deadman_stops"] == stops + 1  # the robot got its explicit STOP
+    # The step had finished: the deadman stood down, there was nothing to stop (a tab that
+    # goes away mid-step: tests/server/test_deadman.py).
+    assert status["counts"]["deadman_stops"] == stops
