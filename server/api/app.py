@@ -14,7 +14,17 @@ from starlette.routing import Route
 
 from server.api import ws
 from server.api.headers import SecurityHeaders
-from server.api.routes import bridge, config, docs, estop, mode, protocol, scene, status
+from server.api.routes import (
+    bridge,
+    config,
+    docs,
+    estop,
+    faults,
+    mode,
+    protocol,
+    scene,
+    status,
+)
 from server.errors import (
     AuthError,
     ConsoleError,
@@ -129,7 +139,7 @@ def create_app(
             headers=error.headers,
         )
 
-    for router in (status, config, mode, bridge, estop, scene, protocol):
+    for router in (status, config, mode, bridge, estop, faults, scene, protocol):
         app.include_router(router.router, prefix="/api")
     app.include_router(docs.router)
     app.include_router(ws.router)
