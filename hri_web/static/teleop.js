@@ -10,7 +10,8 @@
 (function () {
   // The server moved the token from ?token= into an HttpOnly cookie and says here whether
   // it took it; the WebSocket handshake (same origin) carries the cookie.
-  const config = window.HRI_CONFIG || {};
+  const configBlock = document.getElementById("hri-config");
+  const config = configBlock ? JSON.parse(configBlock.textContent || "{}") : {};
   const $ = (id) => document.getElementById(id);
   const KEYS = {
     w: "forward", arrowup: "forward", s: "backward", arrowdown: "backward",
@@ -90,19 +91,71 @@
     return true;
   }
 
+  // Build a line of text and bold runs: every value from the server goes in as text
+  // (textContent), never as markup, so a client's name cannot add elements to the page.
+  function fill(element, parts) {
+    element.replaceChildren();
+    for (const part of parts) {
+      if (part === "\n") {
+        element.appendChild(document.createElement("br"));
+      } else if (typeof part === "string") {
+        element.appendChild(document.createTextNode(part));
+      } else {
+        const node = document.createElement(part.tag || "b");
+        if (part.className) node.className = part.className;
+        node.textContent = String(part.text);
+        element.appendChild(node);
+      }
+    }
+  }
+
   function renderStatus() {
     const s = teleop.last;
     if (!s) return;
     const pose = s.pose ? `(${s.pose.x}, ${s.pose.y}) facing ${s.pose.heading}` : "unknown";
     const holder = s.control.holder ? s.control.holder + (s.control.you ? " — you" : "") : "nobody";
-    $("status").innerHTML =
-      `Mode <b>${s.mode}</b> · control: <b>${holder}</b><br>` +
-      `Pose ${pose} · ${s.moving ? "<b>moving</b>" : "stopped"}<br>` +
-      `E-stop: ${s.estop ? "<b style='color:#d1242f'>LATCHED</b>" : "clear"} · ` +
-      `coverage ${(s.coverage * 100).toFixed(1)} % · victims ${s.victims.length}`;
+    fill($("status"), [
+      "Mode ", { text: s.mode }, " · control: ", { text: holder }, "\n",
+      `Pose ${pose} · `, s.moving ? { text: "moving" } : "stopped", "\n",
+      "E-stop: ", s.estop ? { text: "LATCHED", className: "latched" } : "clear",
+      ` · coverage ${(s.coverage * 100).toFixed(1)} % · victims ${s.victims.length}`,
+    ]);
     $("status").dataset.pose = s.pose ? `${s.pose.x},${s.pose.y},${s.pose.heading}` : "";
     $("take").disabled = s.control.you;
     $("release").disabled = !s.control.you;
+  }
+
+  // The robot's faults and a reconnect to confirm, at the top of the page. The fault's text
+  // is the robot's own words: it goes in with textContent, never as markup.
+  function renderAlert() {
+    const s = teleop.last;
+    const faults = s && s.faults ? s.faults : [];
+    const reconnect = Boolean(s && s.waiting_for_operator === "reconnect");
+    const box = $("alert-text");
+    box.replaceChildren();
+    for (const fault of faults) {
+      const line = document.createElement("div");
+      line.className = "title";
+      line.textContent = `⚠ ROBOT FAULT ${fault.code}: ${fault.text}`;
+      const held = document.createElement("div");
+      held.textContent = fault.latched
+        ? "Every move is refused until an operator acknowledges it."
+        : "Teleop may drive; the controller waits for an acknowledgement.";
+      box.append(line, held);
+    }
+    if (reconnect) {
+      const line = document.createElement("div");
+      line.className = "title";
+      line.textContent = "⚠ ROBOT LINK RECONNECTED: waiting for an operator";
+      const what = document.createElement("div");
+      what.textContent = "Its odometry may have been reset: keep the map or clear it. " +
+        "Nothing moves until then.";
+      box.append(line, what);
+    }
+    $("alert").style.display = faults.length || reconnect ? "block" : "none";
+    $("ack-fault").style.display = faults.length ? "" : "none";
+    $("reconnect-keep").style.display = reconnect ? "" : "none";
+    $("reconnect-clear").style.display = reconnect ? "" : "none";
   }
 
   function renderPrompt() {
@@ -110,15 +163,19 @@
     const prompt = teleop.prompt;
     if (!prompt) {
       box.style.display = "none";
-      box.innerHTML = "";
+      box.replaceChildren();
       return;
     }
     box.style.display = "block";
     const p = prompt.p === null ? "" : ` · p = ${prompt.p.toFixed(2)}`;
     const cell = prompt.cell ? ` · cell (${prompt.cell[0]}, ${prompt.cell[1]})` : "";
-    box.innerHTML = `<b>Prompt ${prompt.prompt_id}: ${prompt.kind}</b>${p}${cell}<br>` +
-      `${prompt.reason}<div class="row"></div>`;
-    const row = box.querySelector(".row");
+    fill(box, [
+      { text: `Prompt ${prompt.prompt_id}: ${prompt.kind}` }, `${p}${cell}`, "\n",
+      { tag: "span", text: prompt.reason, className: "reason" },
+    ]);
+    const row = document.createElement("div");
+    row.className = "row";
+    box.appendChild(row);
     for (const option of prompt.options) {
       const button = document.createElement("button");
       button.textContent = option;
@@ -142,6 +199,7 @@
           teleop.pending = null;
         }
         renderStatus();
+        renderAlert();
         break;
       case "prompt":
         teleop.prompt = message;
@@ -161,6 +219,10 @@
         break;
       case "event":
         if (message.kind === "deadman_stop") log(`deadman stop: ${message.data.detail}`);
+        if (message.kind === "robot_fault") {
+          log(`robot fault ${message.data.code}: ${message.data.text}`);
+        }
+        if (message.kind === "link_reconnected") log("robot link back: confirm the reconnect");
         break;
       default:
         break;
@@ -185,6 +247,11 @@
   $("tag").addEventListener("click", () => answer("tag") || send({ type: "tag" }));
   $("estop").addEventListener("click", () => send({ type: "estop" }));
   $("reset").addEventListener("click", () => send({ type: "reset_estop" }));
+  $("ack-fault").addEventListener("click", () => send({ type: "ack_fault" }));
+  $("reconnect-keep").addEventListener("click",
+    () => send({ type: "confirm_reconnect", map: "keep" }));
+  $("reconnect-clear").addEventListener("click",
+    () => send({ type: "confirm_reconnect", map: "clear" }));
   for (const button of document.querySelectorAll(".drive button")) {
     button.addEventListener("click", () => drive(button.dataset.action));
   }

@@ -15,7 +15,18 @@ from starlette.routing import Route
 
 from server.api import ws
 from server.api.gate import AuthLimiter, HostCheck
-from server.api.routes import bridge, config, estop, mode, protocol, scene, status
+from server.api.headers import SecurityHeaders
+from server.api.routes import (
+    bridge,
+    config,
+    docs,
+    estop,
+    faults,
+    mode,
+    protocol,
+    scene,
+    status,
+)
 from server.errors import (
     AuthError,
     ConsoleError,
@@ -91,7 +102,10 @@ def create_app(
         version="0.1.0",
         summary="REST and WebSocket backend of a semi-autonomous rescue robot's console.",
         lifespan=lifespan,
+        docs_url=None,  # served by routes.docs, with a Content-Security-Policy
+        redoc_url=None,
     )
+    app.add_middleware(SecurityHeaders)
     app.state.settings = settings
     app.state.tokens = tokens or resolve_tokens(settings)
     app.state.auth_limiter = auth_limiter or AuthLimiter.from_settings(settings)
@@ -135,8 +149,9 @@ def create_app(
             headers=error.headers,
         )
 
-    for router in (status, config, mode, bridge, estop, scene, protocol):
+    for router in (status, config, mode, bridge, estop, faults, scene, protocol):
         app.include_router(router.router, prefix="/api")
+    app.include_router(docs.router)
     app.include_router(ws.router)
     for page in routers:
         app.include_router(page)
