@@ -54,7 +54,7 @@ def test_a_fault_shows_a_banner_with_its_code_and_the_robots_text_escaped() -> N
     )
     assert "⚠ ROBOT FAULT MOTOR" in text
     assert "<img" not in text and "&lt;img" in text
-    assert "\\*\\*\\[x\\]\\(javascript:y\\)\\*\\*" in text
+    assert "\\*\\*\\[x\\]\\(javascript\\:y\\)\\*\\*" in text
     assert "refused until acknowledged" in text
 
 
