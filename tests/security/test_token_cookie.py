@@ -17,7 +17,9 @@ from tests.server.console_helpers import OBSERVER, OPERATOR, run
 
 
 def _config(page: str) -> dict[str, object]:
-    found = re.search(r"window\.HRI_CONFIG = (\{.*?\});", page)
+    found = re.search(
+        r"<script type=\"application/json\" id=\"hri-config\">(\{.*?\})</script>", page
+    )
     assert found, page[:400]
     config: dict[str, object] = json.loads(found.group(1))
     return config
