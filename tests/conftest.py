@@ -1,4 +1,4 @@
-"""Shared test helpers: where the team's benchmark scenes live."""
+"""Shared test helpers: where the benchmark scenes live."""
 
 from __future__ import annotations
 
@@ -6,13 +6,15 @@ from pathlib import Path
 
 import pytest
 
+import sim
+
+SHIPPED_SCENES = Path(sim.__file__).resolve().parent / "scenes"
+"""The benchmark scenes A, B, C as the package ships them (every test reads these)."""
 SHARED_SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
-"""The team's benchmark scenes (``../shared/scenes``); the package ships copies."""
+"""The team's copies (``../shared/scenes``): a user's clone has none; one test compares."""
 
 
 @pytest.fixture(scope="session")
-def shared_scenes() -> Path:
-    """The directory of the shared benchmark scenes A, B, C."""
-    if not SHARED_SCENES.is_dir():
-        pytest.fail(f"the shared scenes are missing: expected them in {SHARED_SCENES}")
-    return SHARED_SCENES
+def shipped_scenes() -> Path:
+    """The directory of the shipped benchmark scenes A, B, C."""
+    return SHIPPED_SCENES

@@ -15,8 +15,8 @@ TINY = "# scene: tiny\n# start: 0 0 E\n..#\n.cV\n"
 
 
 @pytest.mark.parametrize("name", ["A", "B", "C"])
-def test_shared_scene_round_trips_byte_for_byte(shared_scenes: Path, name: str, tmp_path: Path):
-    original = shared_scenes / f"{name}.txt"
+def test_shipped_scene_round_trips_byte_for_byte(shipped_scenes: Path, name: str, tmp_path: Path):
+    original = shipped_scenes / f"{name}.txt"
     scene = sim.load_scene(original)
     saved = sim.save_scene(scene, tmp_path / f"{name}.txt")
     assert sim.load_scene(saved) == scene
@@ -24,13 +24,13 @@ def test_shared_scene_round_trips_byte_for_byte(shared_scenes: Path, name: str, 
 
 
 @pytest.mark.parametrize("name", ["A", "B", "C"])
-def test_package_ships_the_shared_scenes(shared_scenes: Path, name: str):
-    assert sim.resolve_scene(name) == sim.load_scene(shared_scenes / f"{name}.txt")
+def test_package_ships_the_shipped_scenes(shipped_scenes: Path, name: str):
+    assert sim.resolve_scene(name) == sim.load_scene(shipped_scenes / f"{name}.txt")
 
 
-def test_shared_scenes_have_the_papers_properties(shared_scenes: Path):
+def test_shipped_scenes_have_the_papers_properties(shipped_scenes: Path):
     for name in "ABC":
-        scene = sim.load_scene(shared_scenes / f"{name}.txt")
+        scene = sim.load_scene(shipped_scenes / f"{name}.txt")
         assert (scene.width, scene.height) == (20, 20)
         assert len(scene.starts) == 3
         assert 7 <= len(scene.victims) <= 8

@@ -44,9 +44,9 @@ def frontier_controller(scene: Scene, **kwargs: object) -> Controller:
 
 @pytest.mark.parametrize("explorer", ["frontier", "direction"])
 def test_scene_a_fully_explored_every_victim_no_false_tags(
-    shared_scenes: Path, explorer: str
+    shipped_scenes: Path, explorer: str
 ) -> None:
-    scene = load_scene(shared_scenes / "A.txt")
+    scene = load_scene(shipped_scenes / "A.txt")
     controller = frontier_controller(scene, explorer=explorer)
     result = run_episode(scene, 0, controller, seed=0)
     assert result.exited and result.fully_explored
@@ -56,8 +56,8 @@ def test_scene_a_fully_explored_every_victim_no_false_tags(
     assert result.steps < 900
 
 
-def test_buried_victims_are_asked_about_and_confirmed(shared_scenes: Path) -> None:
-    scene = load_scene(shared_scenes / "A.txt")
+def test_buried_victims_are_asked_about_and_confirmed(shipped_scenes: Path) -> None:
+    scene = load_scene(shipped_scenes / "A.txt")
     controller = frontier_controller(scene)
     asked: list[tuple[int, int]] = []
     controller.on_event = lambda kind, d: asked.append(d["id"]) if kind == "prompt" else None
@@ -68,8 +68,8 @@ def test_buried_victims_are_asked_about_and_confirmed(shared_scenes: Path) -> No
     assert result.hc_requests == len(asked) > 0
 
 
-def test_autonomous_mode_never_prompts(shared_scenes: Path) -> None:
-    scene = load_scene(shared_scenes / "B.txt")
+def test_autonomous_mode_never_prompts(shipped_scenes: Path) -> None:
+    scene = load_scene(shipped_scenes / "B.txt")
     controller = frontier_controller(scene, mode=Mode.AUTONOMOUS)
     result = run_episode(scene, 1, controller, seed=3)
     assert result.hc_requests == 0

@@ -416,8 +416,10 @@ def test_a_wall_beyond_the_grid_is_non_climbable():
 
 
 @pytest.mark.parametrize("name", ["A", "B", "C"])
-def test_every_cell_of_the_shipped_scenes_is_classified_as_its_kind(shared_scenes: Path, name: str):
-    scene = sim.load_scene(shared_scenes / f"{name}.txt")
+def test_every_cell_of_the_shipped_scenes_is_classified_as_its_kind(
+    shipped_scenes: Path, name: str
+):
+    scene = sim.load_scene(shipped_scenes / f"{name}.txt")
     counts = confusion(scene, seed=7)
     assert wrong(counts) == {}
     # The scenes face the robot with every kind of cell (and walls) many times over.

@@ -399,9 +399,9 @@ def only_source_in_view(scene: sim.Scene, pose: Pose, target: tuple[int, int]) -
 
 @pytest.mark.parametrize("name", ["A", "B", "C"])
 def test_shipped_scenes_every_victim_decoy_and_hot_object_faced_from_next_door(
-    shared_scenes: Path, name: str
+    shipped_scenes: Path, name: str
 ):
-    scene = sim.load_scene(shared_scenes / f"{name}.txt")
+    scene = sim.load_scene(shipped_scenes / f"{name}.txt")
     sensors = Sensors(scene, seed=11, noise=True)
     expected = {
         CellKind.VICTIM: {VictimCall.TAG},
@@ -429,8 +429,8 @@ def test_shipped_scenes_every_victim_decoy_and_hot_object_faced_from_next_door(
     assert seen == expected
 
 
-def test_shipped_scene_open_floor_with_nothing_warm_in_view_gives_p_zero(shared_scenes: Path):
-    scene = sim.load_scene(shared_scenes / "A.txt")
+def test_shipped_scene_open_floor_with_nothing_warm_in_view_gives_p_zero(shipped_scenes: Path):
+    scene = sim.load_scene(shipped_scenes / "A.txt")
     sensors = Sensors(scene, seed=5, noise=True)
     cold = 0
     for y in range(scene.height):
