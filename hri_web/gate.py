@@ -121,7 +121,6 @@ class ViserGate:
         self.port = 0
         self.connections = 0
         self.without_token = 0
-        self.refused: dict[str, int] = {}
         self._page = _index_html()
         self._page_gzip = gzip.compress(self._page)
         self._thread: threading.Thread | None = None
@@ -179,8 +178,7 @@ class ViserGate:
             await self._stop.wait()
 
     # -- the handshake --------------------------------------------------------------------------
-    def _refuse(self, status: http.HTTPStatus, why: str, detail: str) -> Response:
-        self.refused[why] = self.refused.get(why, 0) + 1
+    def _refuse(self, status: http.HTTPStatus, detail: str) -> Response:
         log.warning("viser gate refused a connection: %s", detail)
         return Response(
             status.value,
@@ -196,14 +194,12 @@ class ViserGate:
         if not self.origin_allowed(origin, request.headers.get("Host")):
             return self._refuse(
                 http.HTTPStatus.FORBIDDEN,
-                "origin",
                 f"origin {origin!r} may not open this console's WebSocket",
             )
         limits = self.limits
         if self.connections >= limits.max_connections:
             return self._refuse(
                 http.HTTPStatus.SERVICE_UNAVAILABLE,
-                "connections",
                 f"the console has {limits.max_connections} connections already; close a tab",
             )
         path = urlsplit(request.path)
@@ -214,7 +210,6 @@ class ViserGate:
         ):
             return self._refuse(
                 http.HTTPStatus.SERVICE_UNAVAILABLE,
-                "without_token",
                 f"{limits.max_without_token} tabs wait for a token already; open the "
                 "console with the link hri-console serve printed",
             )

@@ -3,26 +3,20 @@
 viser renders ``add_markdown`` content with raw HTML passed through unsanitised (its own
 docs: "markdown must come from a trusted server"), and ``add_html`` as ``innerHTML``. Every
 string the console did not write itself (client labels, prompt reasons, scene and session
-names, event details, errors) goes through ``markdown_text`` or ``html_text`` first: an
+names, event details, errors) goes through ``markdown_text`` first: an
 ``<iframe srcdoc=…>`` in a client's name must show as those characters, not run.
 """
 
 from __future__ import annotations
 
-import html
 import re
 
-__all__ = ["html_text", "markdown_text"]
+__all__ = ["markdown_text"]
 
 # Every character that CommonMark/GFM gives a meaning: a backslash before any ASCII
 # punctuation is a literal (CommonMark §2.4), so escaping all of it is always safe.
 _MARKDOWN_PUNCTUATION = re.compile(r"([\\`*_{}\[\]()#+\-.!|~:>=/\"'$%;,?@^])")
 _BREAKS = re.compile(r"[\r\n\t\v\f\u2028\u2029]+")
-
-
-def html_text(value: object) -> str:
-    """``value`` as HTML text: ``& < > " '`` as entities, nothing else changed."""
-    return html.escape(str(value), quote=True)
 
 
 def markdown_text(value: object, *, max_length: int = 500) -> str:

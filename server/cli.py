@@ -245,7 +245,13 @@ def serve(
             raise _fail(error) from None
 
     def viser_console(runtime: Any, tokens: Any) -> ViserConsole:
-        return ViserConsole(runtime, tokens, host=settings.host, port=settings.viser_port)
+        return ViserConsole(
+            runtime,
+            tokens,
+            host=settings.host,
+            port=settings.viser_port,
+            allowed_origins=settings.allowed_origins,
+        )
 
     try:
         run_server(

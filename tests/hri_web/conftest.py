@@ -27,7 +27,7 @@ from hri_web import ViserConsole, console_url, pages
 from server.api.app import create_app
 from server.runtime import Runtime
 from server.settings import Tokens
-from tests.server.console_helpers import EXPERIMENTER, TOKENS, Console, settings
+from tests.server.console_helpers import EXPERIMENTER, TOKENS, Console, read_until_ready, settings
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test-artifacts"
@@ -143,17 +143,7 @@ def served() -> Iterator[Served]:
         text=True,
     )
     assert process.stdout is not None
-    lines = []
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        line = process.stdout.readline()
-        if not line:
-            break
-        lines.append(line)
-        if line.startswith("ready"):
-            break
-    assert lines and lines[-1].startswith("ready"), "".join(lines)
-    printed = "".join(lines)
+    printed = read_until_ready(process)
     # A token from the environment is never printed: the URL names its variable.
     assert console_url("127.0.0.1", viser_port, "$HRI_OPERATOR_TOKEN") in printed, printed
     assert OPERATOR not in printed

@@ -9,7 +9,6 @@ import os
 import socket
 import subprocess
 import sys
-import time
 from collections.abc import AsyncIterator, Iterator
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,7 @@ from hri_web import pages
 from server.api.app import create_app
 from server.api.gate import AuthLimiter
 from server.deliberation.decisions import Mode
-from tests.server.console_helpers import make_console, settings
+from tests.server.console_helpers import make_console, read_until_ready, settings
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -102,18 +101,8 @@ def served(command: list[str], env: dict[str, str]) -> Iterator[tuple[str, int]]
         text=True,
     )
     assert process.stdout is not None
-    lines: list[str] = []
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            line = process.stdout.readline()
-            if not line:
-                break
-            lines.append(line)
-            if line.startswith("ready"):
-                break
-        text = "".join(lines)
-        assert lines and lines[-1].startswith("ready"), text
+        text = read_until_ready(process, 60)
         yield text, int(command[command.index("--http-port") + 1])
     finally:
         if process.poll() is None:

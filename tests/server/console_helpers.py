@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import subprocess
 import time
 from collections import deque
 from collections.abc import AsyncIterator, Callable, Iterable
@@ -383,6 +384,23 @@ async def client(
         ws = WsClient(connection)
         await ws.expect("welcome")
         yield ws
+
+
+def read_until_ready(process: subprocess.Popen[str], timeout: float = 30.0) -> str:
+    """What ``hri-console serve`` printed up to its ``ready`` line (failing, with it all,
+    if the process ended or took longer than ``timeout`` seconds)."""
+    assert process.stdout is not None
+    lines: list[str] = []
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = process.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if line.startswith("ready"):
+            break
+    assert lines and lines[-1].startswith("ready"), "".join(lines)
+    return "".join(lines)
 
 
 def run(coro: Any) -> Any:

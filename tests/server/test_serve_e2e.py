@@ -18,7 +18,7 @@ from typing import Any
 import httpx
 import pytest
 
-from tests.server.console_helpers import EXPERIMENTER, TOKENS, WsClient, client
+from tests.server.console_helpers import EXPERIMENTER, TOKENS, WsClient, client, read_until_ready
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -46,17 +46,7 @@ def served() -> Iterator[tuple[int, subprocess.Popen[str]]]:
         text=True,
     )
     assert process.stdout is not None
-    lines = []
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        line = process.stdout.readline()
-        if not line:
-            break
-        lines.append(line)
-        if line.startswith("ready"):
-            break
-    assert lines and lines[-1].startswith("ready"), "".join(lines)
-    text = "".join(lines)
+    text = read_until_ready(process)
     # Tokens from the environment are never printed; their URLs name the variable.
     assert f"ws://127.0.0.1:{port}/ws/operator?token=$HRI_OPERATOR_TOKEN" in text
     assert TOKENS["operator_token"] not in text
