@@ -747,14 +747,15 @@ class Runtime:
             await self._sense()  # the look after a move, before anything else
         if self.operator_may_drive:
             command, self._command = self._command, None
-            if command is not None and self._reconnect is None and self.faults.latched:
+            if command is not None and (self._reconnect is not None or self.faults.latched):
                 # Held since it was accepted: refused, never carried out later by itself.
                 self._disarm_after(command)
-                await self._drop(command, "a robot fault holds every move")
-                command = None
-            elif command is not None and self._reconnect is not None:
-                self._disarm_after(command)
-                await self._drop(command, "the robot waits for an operator after a reconnect")
+                why = (
+                    "the robot waits for an operator after a reconnect"
+                    if self._reconnect is not None
+                    else "a robot fault holds every move"
+                )
+                await self._drop(command, why)
                 command = None
             if command is None:
                 await self._sense_if_stale()
