@@ -28,7 +28,21 @@ def pose(served: Served) -> tuple[int, int, str]:
     return (p["x"], p["y"], p["heading"])
 
 
+def without_console(page: Page, served: Served) -> None:
+    """Serve a blank page for the 3-D console the teleop page frames.
+
+    Chromium puts a same-site frame on the page's own main thread, and here (no GPU) the
+    console's software WebGL holds that thread for seconds: the page's timers, its pings and
+    its held-key steps, wait on the renderer, and the test measures the machine. The driving
+    tests are about the keyboard and the pad; the console has its own browser tests."""
+    page.route(
+        f"http://127.0.0.1:{served.viser_port}/**",
+        lambda route: route.fulfill(body="<p>console</p>", content_type="text/html"),
+    )
+
+
 def take_control(page: Page, served: Served) -> None:
+    without_console(page, served)
     page.goto(served.page(f"/teleop?token={OPERATOR}"))
     expect(page.locator("#status")).to_contain_text("Mode teleop", timeout=15_000)
     for _ in range(3):
