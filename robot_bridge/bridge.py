@@ -111,6 +111,10 @@ class Bridge:
         self.heartbeat()
         await self.driver.stop()
 
+    def halt(self) -> None:
+        """Stop the robot now from any thread, without the loop (the driver's ``halt``)."""
+        self.driver.halt()
+
     async def estop(self) -> None:
         """E-stop the robot (latched until ``reset``)."""
         self.heartbeat()

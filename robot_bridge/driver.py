@@ -53,6 +53,12 @@ class RobotDriver(Protocol):
         """Stop the motors now."""
         ...
 
+    def halt(self) -> None:
+        """Stop the motors now from any thread, without the event loop and without waiting
+        for an answer: the deadman's watch thread calls it while the loop may be busy.
+        ``stop`` is the acknowledged stop that follows it. Never raises."""
+        ...
+
     async def estop(self) -> None:
         """Stop the motors now and latch: every move is refused until ``reset``."""
         ...

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import time
 from typing import Literal
@@ -72,6 +73,9 @@ class SimDriver:
         self._estop = False
         self._moving = False
         self._stop = asyncio.Event()
+        self._halted = False
+        """Set by ``halt`` from any thread: the move under way ends STOPPED."""
+        self._loop: asyncio.AbstractEventLoop | None = None
         self._moves = 0
         self._motion: tuple[Action, float, Pose] | None = None
         """The move under way: what, when it began (monotonic), from where."""
@@ -136,6 +140,8 @@ class SimDriver:
             raise RobotBusyError("the simulated robot is already moving; wait for its result")
         self._moving = True
         self._stop.clear()
+        self._halted = False
+        self._loop = asyncio.get_running_loop()
         self._motion = (action, time.monotonic(), self.world.pose)
         try:
             if self.move_seconds > 0:
@@ -144,6 +150,8 @@ class SimDriver:
                     return MoveResult.STOPPED
                 except TimeoutError:
                     pass
+            if self._halted:  # halted from another thread as the move ended: it stood
+                return MoveResult.STOPPED
             self._moves += 1
             return _OUTCOMES[self.world.step(_MOVES[action]).outcome]
         finally:
@@ -178,6 +186,15 @@ class SimDriver:
     async def stop(self) -> None:
         """End a move under way (it returns STOPPED)."""
         self._stop.set()
+
+    def halt(self) -> None:
+        """End a move under way from any thread: from now on it cannot complete, and the
+        loop, when it gets to it, returns it STOPPED."""
+        self._halted = True
+        loop = self._loop
+        if loop is not None and not loop.is_closed():
+            with contextlib.suppress(RuntimeError):  # the loop closed: no move is under way
+                loop.call_soon_threadsafe(self._stop.set)
 
     async def estop(self) -> None:
         """Stop and latch until ``reset``."""

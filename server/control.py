@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import enum
 import itertools
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -155,12 +156,16 @@ class EStopLatch:
 
 
 class Deadman:
-    """Armed by a teleop step of ``client``; ``overdue`` when that client fell silent."""
+    """Armed by a teleop step of ``client``; ``overdue`` when that client fell silent.
+
+    Thread-safe: the loop arms and disarms it, the watch thread (``server.deadman_watch``)
+    trips it, and a trip and an arm never interleave."""
 
     def __init__(self, timeout: float, *, clock: Callable[[], float] = time.monotonic) -> None:
         self.timeout = timeout
         self.clock = clock
         self.client: Client | None = None
+        self._lock = threading.Lock()
 
     @property
     def armed(self) -> bool:
@@ -169,11 +174,13 @@ class Deadman:
 
     def arm(self, client: Client) -> None:
         """``client`` commanded a step."""
-        self.client = client
+        with self._lock:
+            self.client = client
 
     def disarm(self) -> Client | None:
         """The robot got an explicit stop; returns the client that had armed it."""
-        client, self.client = self.client, None
+        with self._lock:
+            client, self.client = self.client, None
         return client
 
     def silence(self) -> float:
@@ -189,3 +196,13 @@ class Deadman:
         if client is None:
             return False
         return not client.connected or self.silence() >= self.timeout
+
+    def trip(self) -> tuple[Client, float] | None:
+        """If overdue, disarm and return the arming client and its silence, in one step."""
+        with self._lock:
+            client = self.client
+            if client is None or not self.overdue():
+                return None
+            silence = self.silence()
+            self.client = None
+        return client, silence

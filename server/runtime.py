@@ -6,9 +6,10 @@ decide → act or prompt → publish. Operators reach it through commands (``tel
 ``answer``, ``set_mode`` …) that raise ``ConsoleError`` when refused; ``server.api`` turns
 those into replies.
 
-Safety lives here too. A second task, the watch, ticks every ``tick_s``: it stops the robot
-explicitly when the driving client goes silent for ``deadman_s`` while a teleop step is
-armed, keeps the bridge's own deadman fed while this loop is alive, and publishes ``state``
+Safety lives here too. The deadman's watch (``server.deadman_watch``), a thread of its own
+ticking every ``tick_s``, halts the robot when the driving client goes silent for
+``deadman_s`` while a teleop step is armed, however busy this loop is. A second task, the
+watch, keeps the bridge's own deadman fed while this loop is alive, and publishes ``state``
 telemetry at ``state_hz``. A disconnect, a release of control or a ``stop`` command stops
 the robot at once, mid-step if need be; nothing moves again without a fresh command. The
 deadman is armed while a teleop step is queued or under way, and disarmed when it finished.
@@ -38,6 +39,7 @@ from robot_bridge.serial import messages as serial_messages
 from robot_bridge.sim_driver import SimDriver
 from robot_bridge.types import Action, LinkEvent, LinkState, MoveResult, SensorFrame
 from server.control import Client, ControlAuthority, Deadman, EStopLatch, Role
+from server.deadman_watch import DeadmanWatch
 from server.deliberation.belief import BeliefMap
 from server.deliberation.decisions import (
     ActionDecision,
@@ -209,6 +211,9 @@ class Runtime:
         self.control = ControlAuthority()
         self.estop = EStopLatch()
         self.deadman = Deadman(self.config.deadman_s, clock=clock)
+        self.deadman_watch = DeadmanWatch(
+            self.deadman, halt=self._halt, on_trip=self._deadman_tripped, tick=self.config.tick_s
+        )
         self.faults = FaultBoard(clock=clock)
         self.clients: list[Client] = []
         self.loop: asyncio.AbstractEventLoop | None = None
@@ -258,6 +263,7 @@ class Runtime:
         """Connect the robot and start the loop and the watch."""
         self.loop = asyncio.get_running_loop()
         await self.bridge.start()
+        self.deadman_watch.start()
         await self.bus.publish(self._session_started())
         self._tasks = [
             asyncio.create_task(self._run(), name="runtime-loop"),
@@ -274,6 +280,7 @@ class Runtime:
         self._command = None
         with contextlib.suppress(BridgeError):
             await self.bridge.stop()
+        self.deadman_watch.stop()
         self._wake.set()
         for task in self._tasks:
             task.cancel()
@@ -924,21 +931,34 @@ class Runtime:
         while True:
             await asyncio.sleep(self.config.tick_s)
             self.bridge.heartbeat()  # this loop is alive; the bridge's deadman covers a hang
-            client = self.deadman.client
-            if client is not None and self.deadman.overdue():
-                silent = self.deadman.silence()
-                await self._deadman_stop(
-                    "silent" if client.connected else "disconnected",
-                    client,
-                    f"not heard for {silent * 1000:.0f} ms "
-                    f"(limit {self.config.deadman_s * 1000:.0f} ms)",
-                )
+            # The deadman's silence is watched on its own thread (self.deadman_watch).
             if self.clock() - self._last_snapshot >= period:
                 await self._publish_snapshot()
 
-    async def _deadman_stop(self, reason: str, client: Client, detail: str) -> None:
-        """The explicit STOP of the deadman: the driver hears it before anything else."""
-        self.deadman.disarm()
+    def _halt(self) -> None:
+        """The watch thread's STOP: straight to the driver, not through the loop."""
+        self.bridge.halt()
+
+    def _deadman_tripped(self, client: Client, silence: float) -> None:
+        """On the loop, after the watch thread halted the robot: the rest of the stop."""
+        reason = "silent" if client.connected else "disconnected"
+        detail = (
+            f"not heard for {silence * 1000:.0f} ms (limit {self.config.deadman_s * 1000:.0f} ms)"
+            if client.connected
+            else "the driving client disconnected"
+        )
+        self._spawn(self._deadman_stop(reason, client, detail, tripped=True))
+
+    async def _deadman_stop(
+        self, reason: str, client: Client, detail: str, *, tripped: bool = False
+    ) -> None:
+        """The explicit STOP of the deadman: the driver hears it before anything else.
+        ``tripped``: the watch thread disarmed it and halted the robot already; otherwise,
+        if the watch got there first, it counts and publishes, and this only stops."""
+        if not tripped and self.deadman.disarm() is None:
+            with contextlib.suppress(BridgeError):
+                await self.bridge.stop()
+            return
         if self._command is not None and self._command.client is client:
             self._command = None
         with contextlib.suppress(BridgeError):

@@ -192,6 +192,11 @@ def run_server(
         ws_max_size=settings.max_message_bytes,
         log_level="warning",
         lifespan="on",
+        # A slow or idle client cannot hold the console: bounded concurrency, a short
+        # keep-alive and small headers (uvicorn answers 503 over the limit).
+        limit_concurrency=settings.max_http_concurrency,
+        timeout_keep_alive=5,
+        h11_max_incomplete_event_size=16_384,
         ssl_certfile=settings.tls_cert,
         ssl_keyfile=settings.tls_key,
     )

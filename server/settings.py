@@ -104,7 +104,24 @@ class Settings(BaseSettings):
     state_hz: float = Field(default=30.0, gt=0, le=200)
     """Rate of ``state`` telemetry to every viewer."""
     max_message_bytes: int = Field(default=65_536, gt=0)
+    """The largest WebSocket frame a client may send (bigger ones close with 1009)."""
     max_messages_per_s: int = Field(default=50, gt=0)
+    """Messages one WebSocket connection may send a second (over: ignored; twice: closed)."""
+    max_bytes_per_s: int = Field(default=65_536, gt=0)
+    """Bytes one WebSocket connection may send a second (over: ignored; twice: closed)."""
+    max_messages_per_token_s: int = Field(default=200, gt=0)
+    """Messages all connections presenting one token may send a second, together."""
+    max_bytes_per_token_s: int = Field(default=262_144, gt=0)
+    """Bytes all connections presenting one token may send a second, together."""
+    max_connects_per_token_s: int = Field(default=20, gt=0)
+    """WebSocket handshakes one token may make a second (more: HTTP 429, Retry-After): a
+    connection closed for flooding cannot come straight back."""
+    max_observer_connections: int = Field(default=100, gt=0)
+    """Connections ``/ws/observer`` takes at once (more: HTTP 503, Retry-After)."""
+    max_operator_connections: int = Field(default=16, gt=0)
+    """Connections ``/ws/operator`` takes at once (more: HTTP 503, Retry-After)."""
+    max_http_concurrency: int = Field(default=256, gt=0)
+    """Connections and requests uvicorn serves at once (more: HTTP 503)."""
 
     @field_validator("speed")
     @classmethod

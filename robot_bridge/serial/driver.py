@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
+import threading
 import time
 from collections import deque
 from collections.abc import Callable
@@ -133,6 +134,8 @@ class SerialDriver:
         self._link: SerialLink | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._seq = 0
+        self._wire = threading.Lock()
+        """One packet numbered and queued at a time: the loop and ``halt``'s thread."""
         self._cmd_id = 0
         self._scan_id = 0
         self._packets_sent = 0
@@ -274,6 +277,12 @@ class SerialDriver:
         self._require_link()
         await self._command(m.Stop())
 
+    def halt(self) -> None:
+        """One STOP on the wire now, from any thread, its ACK not awaited (the deadman's
+        watch while the loop is busy); ``stop()`` follows with the acknowledged one."""
+        with contextlib.suppress(BridgeError):
+            self._send(m.Stop())
+
     async def estop(self) -> None:
         """ESTOP: the motors stop now, and every MOVE is refused until ``reset``."""
         self._require_link()
@@ -287,7 +296,8 @@ class SerialDriver:
     # -- diagnostics ------------------------------------------------------------------------
     def send_raw(self, ptype: int, payload: bytes) -> int:
         """Send any packet as it is (for ``robot-check`` and tests); return its ``seq``."""
-        return self._send_packet(Packet(ptype, self._next_seq(), payload))
+        with self._wire:
+            return self._send_packet(Packet(ptype, self._next_seq(), payload))
 
     async def wait_ack(self, seq: int, timeout: float) -> m.AckStatus:
         """The status of the ACK for our packet ``seq``; ``CommandTimeoutError`` if none."""
@@ -475,9 +485,10 @@ class SerialDriver:
         return seq
 
     def _send(self, message: m.Message) -> int:
-        seq = self._next_seq()
-        self.sent.append((seq, message))
-        return self._send_packet(m.encode(message, seq))
+        with self._wire:
+            seq = self._next_seq()
+            self.sent.append((seq, message))
+            return self._send_packet(m.encode(message, seq))
 
     def _send_packet(self, packet: Packet) -> int:
         if self._link is None:

@@ -109,6 +109,8 @@ def create_app(
     app.state.settings = settings
     app.state.tokens = tokens or resolve_tokens(settings)
     app.state.auth_limiter = auth_limiter or AuthLimiter.from_settings(settings)
+    app.state.seats = ws.seats(settings)
+    app.state.token_budgets = ws.TokenBudgets(settings)
     app.add_middleware(HostCheck)
 
     @app.exception_handler(ConsoleError)

@@ -21,7 +21,6 @@ import contextlib
 import json
 import logging
 import time
-from collections import deque
 from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
@@ -29,7 +28,8 @@ from pydantic import BaseModel, ValidationError
 from starlette.websockets import WebSocketState
 
 from robot_bridge.types import Action
-from server.api.gate import admit_websocket
+from server.api.budget import Budget, Charge, Seats
+from server.api.gate import admit_websocket, refuse_handshake
 from server.api.protocol import (
     CLIENT_MESSAGE,
     CLIENT_TYPES,
@@ -74,6 +74,10 @@ MAX_DEPTH = 8
 """Objects and arrays nest at most this deep in a client frame (messages are flat: 2)."""
 QUEUED_COMMANDS = 64
 """Commands of one connection waiting to be carried out; more are refused (``busy``)."""
+STOP_BYTES = 256
+"""A stop is a small frame: over its budget, a bigger one is refused without being parsed."""
+REFUSAL_EVERY_S = 1.0
+"""A refused sender is told so at most this often (with how many were ignored)."""
 
 
 def is_stop(raw: dict[str, Any]) -> bool:
@@ -112,6 +116,29 @@ def nesting_depth(text: str, limit: int) -> int:
     return deepest
 
 
+def _size(text: str | None, data: bytes | None, limit: int) -> int:
+    """A frame's size in bytes. A text's UTF-8 length is only counted when it could be over
+    ``limit`` (a character takes one to four bytes); below that, its length in characters
+    stands for it, so a flood of big frames is not encoded again frame by frame."""
+    if text is None:
+        return len(data or b"")
+    if len(text) * 4 <= limit or len(text) > limit:
+        return len(text)
+    return len(text.encode())
+
+
+def _stop_in(text: str | None) -> dict[str, Any] | None:
+    """The small frame ``text`` as a message if it is a stop, else ``None`` (no replies:
+    a sender over its budget is not answered frame by frame)."""
+    if text is None or nesting_depth(text, MAX_DEPTH) > MAX_DEPTH:
+        return None
+    try:
+        raw = json.loads(text)
+    except ValueError:
+        return None
+    return raw if isinstance(raw, dict) and is_stop(raw) else None
+
+
 def _request_id(raw: dict[str, Any]) -> int | None:
     value = raw.get("id")
     return value if isinstance(value, int) and not isinstance(value, bool) else None
@@ -129,6 +156,42 @@ async def observer_endpoint(websocket: WebSocket) -> None:
     await _serve(websocket, operator=False)
 
 
+def seats(settings: Settings) -> Seats:
+    """The WebSocket connections the app allows at once, per endpoint."""
+    return Seats(
+        {
+            "observer": settings.max_observer_connections,
+            "operator": settings.max_operator_connections,
+        }
+    )
+
+
+class TokenBudgets:
+    """Per token (one per role): the messages and bytes all its connections share, and
+    the handshakes it may make a second."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self._traffic: dict[Role, Budget] = {}
+        self._connects: dict[Role, Budget] = {}
+
+    def traffic(self, role: Role) -> Budget:
+        budget = self._traffic.get(role)
+        if budget is None:
+            settings = self.settings
+            budget = Budget(settings.max_messages_per_token_s, settings.max_bytes_per_token_s)
+            self._traffic[role] = budget
+        return budget
+
+    def may_connect(self, role: Role) -> bool:
+        """Whether a handshake of ``role``'s token is within the rate (counts it if so)."""
+        budget = self._connects.get(role)
+        if budget is None:
+            budget = Budget(self.settings.max_connects_per_token_s, 1)
+            self._connects[role] = budget
+        return budget.within()
+
+
 async def _serve(websocket: WebSocket, *, operator: bool) -> None:
     app = websocket.app
     settings: Settings = app.state.settings
@@ -136,29 +199,64 @@ async def _serve(websocket: WebSocket, *, operator: bool) -> None:
     role = await admit_websocket(websocket, operator=operator)
     if role is None:
         return
-    if not operator:
-        role = Role.OBSERVER
-    await websocket.accept()
-    client = runtime.connect(role.value, role)
-    connection = _Connection(websocket, client, runtime, settings)
+    budgets: TokenBudgets = app.state.token_budgets
+    if not budgets.may_connect(role):
+        await refuse_handshake(
+            websocket,
+            429,
+            f"over {settings.max_connects_per_token_s} connections a second with this token: "
+            "wait a second and connect again",
+            {"Retry-After": "1"},
+        )
+        return
+    kind = "operator" if operator else "observer"
+    open_seats: Seats = app.state.seats
+    if not open_seats.take(kind):
+        await refuse_handshake(
+            websocket,
+            503,
+            f"all {open_seats.caps[kind]} {kind} connections of this console are taken: "
+            "try again later",
+            {"Retry-After": "5"},
+        )
+        return
     try:
-        await connection.run()
+        shared = budgets.traffic(role)
+        if not operator:
+            role = Role.OBSERVER
+        await websocket.accept()
+        client = runtime.connect(role.value, role)
+        connection = _Connection(websocket, client, runtime, settings, shared)
+        try:
+            await connection.run()
+        finally:
+            await runtime.disconnect(client)
     finally:
-        await runtime.disconnect(client)
+        open_seats.give_back(kind)
 
 
 class _Connection:
     """One client's session: a sender task draining the bus, a receiver dispatching."""
 
     def __init__(
-        self, websocket: WebSocket, client: Client, runtime: Runtime, settings: Settings
+        self,
+        websocket: WebSocket,
+        client: Client,
+        runtime: Runtime,
+        settings: Settings,
+        shared: Budget | None = None,
     ) -> None:
         self.websocket = websocket
         self.client = client
         self.runtime = runtime
         self.settings = settings
         self._send_lock = asyncio.Lock()
-        self._times: deque[float] = deque()
+        self._budget = Budget(settings.max_messages_per_s, settings.max_bytes_per_s)
+        self._shared = shared or Budget(
+            settings.max_messages_per_token_s, settings.max_bytes_per_token_s
+        )
+        self._refused = 0
+        self._told_at = -REFUSAL_EVERY_S
         self._closed = False
         self._queue: asyncio.Queue[tuple[int, dict[str, Any]]] = asyncio.Queue(QUEUED_COMMANDS)
         self._stops = 0
@@ -245,17 +343,19 @@ class _Connection:
         except (WebSocketDisconnect, RuntimeError, OSError):
             pass  # the receiver sees the disconnect and cleans up
 
-    def _rate_exceeded(self) -> int:
-        """0: within the limit; 1: over it (refuse); 2: over twice (close)."""
+    async def _refuse(self, why: str) -> None:
+        """A frame over a budget is ignored; the sender hears of it once a second."""
+        self._refused += 1
         now = time.monotonic()
-        times = self._times
-        times.append(now)
-        while times and now - times[0] > 1.0:
-            times.popleft()
-        limit = self.settings.max_messages_per_s
-        if len(times) > 2 * limit:
-            return 2
-        return 1 if len(times) > limit else 0
+        if now - self._told_at < REFUSAL_EVERY_S:
+            return
+        self._told_at = now
+        count, self._refused = self._refused, 0
+        await self.error(
+            "rate_limited",
+            f"{why}: {count} message{'s' if count != 1 else ''} ignored; slow down "
+            "(a stop is never ignored)",
+        )
 
     async def _receive(self) -> None:
         """Read frames; stops are carried out here and now, everything else in order by the
@@ -269,7 +369,8 @@ class _Connection:
                 await worker
 
     async def _read_frames(self) -> None:
-        limit = self.settings.max_message_bytes
+        settings = self.settings
+        limit = settings.max_message_bytes
         while not self._closed:
             try:
                 message = await self.websocket.receive()
@@ -279,22 +380,29 @@ class _Connection:
                 return
             text = message.get("text")
             data = message.get("bytes")
-            size = len(text.encode()) if text is not None else len(data or b"")
+            size = _size(text, data, limit)
             if size > limit:
                 await self.error(
                     "too_big", f"frame of {size} bytes is over the limit of {limit} bytes"
                 )
                 await self.close(CLOSE_TOO_BIG, f"frame over {limit} bytes")
                 return
-            raw = await self._parse(text) if text is not None else None
+            # Charged before it is parsed: a flood costs the loop no parsing. A stop is never
+            # refused (it still counts, so a client flooding with stops is closed, not served
+            # forever).
+            own = self._budget.charge(size)
+            shared = self._shared.charge(size)
+            over = own is not Charge.WITHIN or shared is not Charge.WITHIN
+            if over:
+                raw = _stop_in(text) if size <= STOP_BYTES else None
+            else:
+                raw = await self._parse(text) if text is not None else None
             stop = raw is not None and is_stop(raw)
-            # A stop is never refused for the rate (it still counts towards the close, so a
-            # client flooding with stops is closed, not served forever).
-            flood = self._rate_exceeded()
-            if flood == 2:
+            if own is Charge.OVER_TWICE:
                 await self.close(
                     CLOSE_FLOOD,
-                    f"over {2 * self.settings.max_messages_per_s} messages in one second",
+                    f"over {2 * settings.max_messages_per_s} messages or "
+                    f"{2 * settings.max_bytes_per_s} bytes in one second",
                 )
                 if stop and raw is not None:
                     await self._handle(raw)  # the last word of a flooding client, if a stop
@@ -303,11 +411,14 @@ class _Connection:
                 self._stops += 1
                 await self._handle(raw)
                 continue
-            if flood:
-                await self.error(
-                    "rate_limited",
-                    f"over {self.settings.max_messages_per_s} messages in one second: "
-                    "this one was ignored; slow down",
+            if over:
+                await self._refuse(
+                    f"over {settings.max_messages_per_s} messages or "
+                    f"{settings.max_bytes_per_s} bytes in one second"
+                    if own is not Charge.WITHIN
+                    else f"this token's connections together sent over "
+                    f"{settings.max_messages_per_token_s} messages or "
+                    f"{settings.max_bytes_per_token_s} bytes in one second"
                 )
                 continue
             if text is None:

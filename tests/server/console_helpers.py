@@ -177,7 +177,8 @@ class ScriptedController:
 
 
 class SpyDriver(SimDriver):
-    """The simulator, noting when each STOP reached it and each move it carried out."""
+    """The simulator, noting when each STOP reached it (``halt`` from the deadman's thread
+    or ``stop`` from the loop) and each move it carried out."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -187,6 +188,10 @@ class SpyDriver(SimDriver):
     async def stop(self) -> None:
         self.stops.append(time.monotonic())
         await super().stop()
+
+    def halt(self) -> None:
+        self.stops.append(time.monotonic())
+        super().halt()
 
     async def execute(self, action: Action) -> MoveResult:
         result = await super().execute(action)

@@ -1,0 +1,102 @@
+"""Point 5: forty observers flooding the console from a process of their own, 95 messages a
+second each (the attack of the issue: pings, or frames of 60 KB that cost parsing), coming
+back when closed, do not delay the deadman: a driving client that falls silent gets the
+robot a STOP within 550 ms of its last message, ten times out of ten. Before the budgets
+(charged before parsing) and the deadman's own thread, the 60 KB flood held the loop for
+seconds."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import subprocess
+import sys
+import time
+
+import pytest
+
+from tests.hri_web.conftest import ROOT
+from tests.server.console_helpers import (
+    OBSERVER,
+    OPERATOR,
+    Console,
+    WsClient,
+    client,
+    make_console,
+    run,
+    serving,
+)
+
+FLOODERS = 40
+RATE = 95.0
+TRIES = 10
+LIMIT_S = 0.55
+
+
+async def _stop_after(console: Console, count: int, *, timeout: float = 3.0) -> float:
+    deadline = time.monotonic() + timeout
+    while len(console.driver.stops) <= count:
+        assert time.monotonic() < deadline, "no STOP reached the driver"
+        await asyncio.sleep(0.002)
+    return console.driver.stops[count]
+
+
+async def _drive_then_fall_silent(ws: WsClient) -> float:
+    """Teleop with keepalives in between, as the teleop page does; when the last went out."""
+    for _ in range(3):
+        await ws.send({"type": "teleop", "action": "rotate_left"})
+        await asyncio.sleep(0.05)
+        await ws.send({"type": "ping"})
+        await asyncio.sleep(0.05)
+    await ws.send({"type": "teleop", "action": "rotate_right"})
+    return time.monotonic()
+
+
+def _flood(port: int, pad: int) -> subprocess.Popen[str]:
+    message = json.dumps({"type": "ping", "pad": "x" * pad} if pad else {"type": "ping"})
+    flood = ("-m", "tests.security.flood", str(port), OBSERVER, str(FLOODERS), str(RATE))
+    return subprocess.Popen(
+        [sys.executable, *flood, message],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+
+
+@pytest.mark.parametrize("pad", [0, 60_000], ids=["pings", "60-KB-frames"])
+def test_forty_flooding_observers_do_not_delay_the_silence_stop_past_550_ms(pad: int) -> None:
+    console = make_console(move_seconds=5.0)  # every step outlasts the deadman
+
+    async def main() -> tuple[list[float], str]:
+        async with serving(console) as port, client(port, OPERATOR) as ws:
+            await ws.request({"type": "take_control"})
+            flood = _flood(port, pad)
+            assert flood.stdout is not None
+            try:
+                ready = await asyncio.wait_for(asyncio.to_thread(flood.stdout.readline), 30)
+                assert ready == f"flooding {FLOODERS}\n", ready
+                await asyncio.sleep(1.0)  # the flood at full rate
+                late = []
+                for _ in range(TRIES):
+                    before = len(console.driver.stops)
+                    last_sent = await _drive_then_fall_silent(ws)
+                    late.append(await _stop_after(console, before) - last_sent)
+                    await ws.expect("event", lambda m: m["kind"] == "deadman_stop", timeout=5)
+                    await asyncio.sleep(0.2)
+            finally:
+                flood.terminate()
+                tally, _ = await asyncio.to_thread(flood.communicate, None, 20)
+            return late, tally
+
+    late, tally = run(main())
+    words = tally.split()
+    sent, closed = int(words[1]), int(words[5])
+    # The flood went on for the whole test (connections closed for flooding came back, or
+    # tried to: the token's handshakes a second are limited).
+    assert sent >= FLOODERS * 10 and sent + closed >= FLOODERS * TRIES * 5, tally
+    print(f"stops {[round(d * 1000) for d in late]} ms after the last message; flood: {tally}")
+    assert len(late) == TRIES
+    assert all(LIMIT_S - 0.05 <= delay <= LIMIT_S for delay in late), (
+        [round(d * 1000) for d in late],
+        tally,
+    )
