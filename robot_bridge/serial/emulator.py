@@ -233,6 +233,11 @@ class RobotEmulator:
                     os.close(fd)
         self._master = self._slave = None
 
+    @property
+    def moving(self) -> bool:
+        """Whether a move is under way now."""
+        return self._move is not None
+
     def inject_fault(self, code: m.FaultCode, text: str = "") -> m.Fault:
         """Raise FAULT ``code`` now, as the firmware would on detecting it; returns it.
 

@@ -114,6 +114,34 @@ def test_stop_ends_a_move_under_way_as_stopped(emulator: EmulatorFactory) -> Non
     assert robot.world.pose == Pose(1, 1, Heading.E)
 
 
+def test_halt_from_another_thread_stops_a_move_while_the_loop_is_held(
+    emulator: EmulatorFactory,
+) -> None:
+    """The deadman's halt: a STOP on the wire from a thread while the loop is blocked; the
+    robot stands at once, and the move ends STOPPED when the loop gets to it."""
+    robot = emulator(move_seconds=5.0)
+
+    async def main() -> MoveResult:
+        driver = SerialDriver(robot.port)
+        await driver.connect()
+        move = asyncio.create_task(driver.execute(Action.FORWARD))
+        await asyncio.sleep(0.2)
+        assert robot.moving
+        halter = threading.Thread(target=driver.halt)
+        halter.start()
+        deadline = time.monotonic() + 1.0
+        while robot.moving and time.monotonic() < deadline:
+            time.sleep(0.005)  # the loop held: nothing on it runs
+        assert not robot.moving, "the robot still moves 1 s after halt()"
+        halter.join()
+        result = await asyncio.wait_for(move, 1.0)
+        await driver.close()
+        return result
+
+    assert run(main()) is MoveResult.STOPPED
+    assert robot.world.pose == Pose(1, 1, Heading.E)
+
+
 def test_a_scan_arrives_whole_and_matches_the_robots_sensors(emulator: EmulatorFactory) -> None:
     robot = emulator(scene="A")
 

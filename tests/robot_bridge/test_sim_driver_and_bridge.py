@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import threading
 import time
 
 import pytest
@@ -65,6 +66,23 @@ def test_a_simulated_move_takes_its_time_and_can_be_stopped() -> None:
         assert driver.world.pose == Pose(1, 1, Heading.E)
 
     run(main())
+
+
+def test_halt_from_another_thread_ends_a_simulated_move_stopped() -> None:
+    driver = _sim(move_seconds=0.3)
+
+    async def main() -> MoveResult:
+        await driver.connect()
+        move = asyncio.create_task(driver.execute(Action.FORWARD))
+        await asyncio.sleep(0.05)
+        halter = threading.Thread(target=driver.halt)
+        halter.start()
+        halter.join()
+        time.sleep(0.4)  # the loop held past the move's end: it still may not complete
+        return await move
+
+    assert run(main()) is MoveResult.STOPPED
+    assert driver.world.pose == Pose(1, 1, Heading.E)
 
 
 def test_the_bridge_stops_the_robot_when_the_commanding_side_goes_quiet() -> None:
