@@ -1,4 +1,5 @@
-"""How fast the console answers its operator while ten observers watch.
+"""How fast the console answers its operator while ten observers watch, unloaded and under a
+flood.
 
 One operator sends a teleop step at 10 Hz to ``hri-console serve`` (simulator at full speed,
 scene A); ten observers read everything. Figures: command → ``state`` round trip (the first
@@ -8,7 +9,15 @@ monotonic clock), and the server's CPU. Baseline measured in the same run: a bar
 ``websockets`` echo server, one client sending at 10 Hz, round trip p50/p99. Targets:
 p99 ≤ 3 × the echo's p99 + 5 ms; every observer ≥ 20 states/s with no growing lag.
 
-    python benchmarks/console_latency.py [--seconds 30] [--observers 10] [--json PATH]
+The loaded run does the same while ``--flooders`` observers (default 40, a process of their
+own: ``tests/security/flood.py``) send ``--flood-rate`` pings a second each and come back
+when closed. Both runs also measure the deadman (``serve --speed 0.2``: a step takes 5 s):
+the operator starts a step and falls silent, ten times; the figure is when its
+``deadman_stop`` event arrived after its last message (an upper bound of the STOP: the
+robot got it first). Targets under load: p99 ≤ 2 × the unloaded p99, stop ≤ 550 ms.
+
+    python benchmarks/console_latency.py [--seconds 30] [--observers 10] [--flooders 40]
+        [--json PATH]
 """
 
 from __future__ import annotations
@@ -17,12 +26,14 @@ import argparse
 import asyncio
 import json
 import os
+import secrets
 import socket
 import statistics
 import subprocess
 import sys
 import textwrap
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import report
 
 ROOT = Path(__file__).resolve().parents[1]
-TOKENS = {"operator": "bench-op", "observer": "bench-obs", "experimenter": "bench-exp"}
+TOKENS = {role: secrets.token_urlsafe(18) for role in ("operator", "observer", "experimenter")}
 ECHO_SERVER = textwrap.dedent(
     """
     import asyncio, sys, websockets
@@ -141,13 +152,105 @@ async def operate(port: int, seconds: float) -> list[float]:
     return trips
 
 
-async def measure_console(port: int, seconds: float, observers: int) -> dict[str, Any]:
+async def measure_console(
+    port: int, seconds: float, observers: int, load: Callable[[], None] | None = None
+) -> dict[str, Any]:
+    """The operator's round trips and what the observers saw; ``load`` starts once the
+    observers watch (those the flood shares a token with were there before it)."""
     results: list[dict[str, Any]] = []
     watching = [asyncio.create_task(observe(port, seconds, results)) for _ in range(observers)]
     await asyncio.sleep(0.2)
+    if load is not None:
+        await asyncio.to_thread(load)
+        await asyncio.sleep(1.0)  # the flood at full rate
     trips = await operate(port, seconds - 0.5)
     await asyncio.gather(*watching)
     return {"trips": trips, "observers": results}
+
+
+def flood(port: int, flooders: int, rate: float) -> subprocess.Popen[str]:
+    """The crowd of the security test, against ``port``, until terminated."""
+    command = [sys.executable, "-m", "tests.security.flood", str(port), TOKENS["observer"]]
+    process = subprocess.Popen(
+        [*command, str(flooders), str(rate)], cwd=ROOT, stdout=subprocess.PIPE, text=True
+    )
+    assert process.stdout is not None
+    ready = process.stdout.readline()
+    if not ready.startswith("flooding"):
+        raise RuntimeError(f"the flood did not start: {ready!r}")
+    return process
+
+
+def end_flood(process: subprocess.Popen[str]) -> str:
+    process.terminate()
+    out, _ = process.communicate(timeout=20)
+    return out.strip()
+
+
+async def deadman_stops(port: int, tries: int) -> list[float]:
+    """Start a (5 s) step, ping twice, fall silent: when the deadman's stop event came."""
+    url = f"ws://127.0.0.1:{port}/ws/operator?token={TOKENS['operator']}"
+    stops: list[float] = []
+    async with websockets.connect(url, max_queue=None) as ws:
+        await ws.send(json.dumps({"type": "take_control", "id": 0}))
+        for attempt in range(tries):
+            await ws.send(json.dumps({"type": "teleop", "action": "rotate_left", "id": attempt}))
+            for _ in range(2):
+                await asyncio.sleep(0.05)
+                await ws.send(json.dumps({"type": "ping"}))
+            last = time.monotonic()
+            while True:
+                text = await asyncio.wait_for(ws.recv(), 10)
+                if '"deadman_stop"' in text and '"kind":"deadman_stop"' in text:
+                    stops.append(time.monotonic() - last)
+                    break
+            await asyncio.sleep(0.3)
+    return stops
+
+
+def serve(port: int, speed: str, env: dict[str, str]) -> subprocess.Popen[str]:
+    command = [sys.executable, "-m", "server.cli", "serve", "--http-port", str(port)]
+    command += ["--viser-port", str(free_port()), "--speed", speed, "--mode", "teleop"]
+    return start(command, env)
+
+
+def stop(process: subprocess.Popen[str]) -> None:
+    process.send_signal(2)
+    process.wait(20)
+
+
+def run_once(
+    args: argparse.Namespace, env: dict[str, str], flooders: int
+) -> tuple[dict[str, Any], float, list[float], str]:
+    """One run (with ``flooders`` flooding, or none): latency, CPU, deadman stops, the flood."""
+    port = free_port()
+    console = serve(port, "max", env)
+    crowds: list[subprocess.Popen[str]] = []
+
+    def load() -> None:
+        crowds.append(flood(port, flooders, args.flood_rate))
+
+    tally = ""
+    try:
+        cpu_before, wall_before = cpu_seconds(console.pid), time.monotonic()
+        measured = asyncio.run(
+            measure_console(port, args.seconds, args.observers, load if flooders else None)
+        )
+        cpu = (cpu_seconds(console.pid) - cpu_before) / (time.monotonic() - wall_before)
+    finally:
+        if crowds:
+            tally = end_flood(crowds[0])
+        stop(console)
+    port = free_port()
+    console = serve(port, "0.2", env)
+    crowd = flood(port, flooders, args.flood_rate) if flooders else None
+    try:
+        stops = asyncio.run(deadman_stops(port, 10))
+    finally:
+        if crowd is not None:
+            tally += "; deadman run: " + end_flood(crowd)
+        stop(console)
+    return measured, cpu, stops, tally
 
 
 def main() -> int:
@@ -159,6 +262,12 @@ def main() -> int:
         help="time per measurement (30 s: ~290 commands, so p99 is not one outlier)",
     )
     parser.add_argument("--observers", type=int, default=10, help="observer connections")
+    parser.add_argument(
+        "--flooders", type=int, default=40, help="flooding observers of the loaded run (0: none)"
+    )
+    parser.add_argument(
+        "--flood-rate", type=float, default=95.0, help="pings a second of each flooder"
+    )
     parser.add_argument("--json", metavar="PATH", help="write the results as JSON")
     args = parser.parse_args()
 
@@ -169,48 +278,56 @@ def main() -> int:
     finally:
         echo.terminate()
         echo.wait(10)
-
-    port = free_port()
-    env = {**os.environ, **{f"HRI_{role.upper()}_TOKEN": t for role, t in TOKENS.items()}}
-    serve = [sys.executable, "-m", "server.cli", "serve", "--http-port", str(port)]
-    serve += ["--viser-port", str(free_port()), "--speed", "max", "--mode", "teleop"]
-    console = start(serve, env)
-    try:
-        cpu_before, wall_before = cpu_seconds(console.pid), time.monotonic()
-        measured = asyncio.run(measure_console(port, args.seconds, args.observers))
-        cpu = (cpu_seconds(console.pid) - cpu_before) / (time.monotonic() - wall_before)
-    finally:
-        console.send_signal(2)
-        console.wait(20)
-
-    trips = [1000 * t for t in measured["trips"]]
     echo_ms = [1000 * t for t in echo_trips]
-    p50, p99 = percentile(trips, 0.5), percentile(trips, 0.99)
     echo_p50, echo_p99 = percentile(echo_ms, 0.5), percentile(echo_ms, 0.99)
     target_p99 = 3 * echo_p99 + 5
-    rates = [o["states_per_s"] for o in measured["observers"]]
-    growth = [o["lag_last_ms"] - o["lag_first_ms"] for o in measured["observers"]]
-    rows = [
-        ("command → state p50", p50, "ms", f"echo p50 {echo_p50:.2f} ms"),
-        ("command → state p99", p99, "ms", f"≤ {target_p99:.1f} (3 × echo p99 + 5)"),
-        ("commands measured", len(trips), "", "10 Hz"),
-        ("slowest observer", min(rates), "states/s", "≥ 20"),
-        ("observers", len(rates), "", f"{args.observers} connected"),
-        ("worst lag growth", max(growth), "ms", "first → last third, ≈ 0"),
-        ("server CPU", 100 * cpu, "% of a core", ""),
-    ]
-    figures = {
-        "round_trip_p50_ms": p50,
-        "round_trip_p99_ms": p99,
-        "commands": len(trips),
-        "observer_states_per_s": rates,
-        "observer_lag_growth_ms": growth,
-        "server_cpu_fraction": cpu,
-        "targets": {"p99_ms": target_p99, "states_per_s": 20},
-    }
+
+    env = {**os.environ, **{f"HRI_{role.upper()}_TOKEN": t for role, t in TOKENS.items()}}
+    runs = {"unloaded": run_once(args, env, 0)}
+    if args.flooders:
+        runs["loaded"] = run_once(args, env, args.flooders)
+
+    rows: list[tuple[str, float, str, str]] = []
+    figures: dict[str, Any] = {"targets": {"p99_ms": target_p99, "states_per_s": 20}}
+    ok = True
+    unloaded_p99 = 0.0
+    for name, (measured, cpu, stops, tally) in runs.items():
+        trips = [1000 * t for t in measured["trips"]]
+        p50, p99 = percentile(trips, 0.5), percentile(trips, 0.99)
+        rates = [o["states_per_s"] for o in measured["observers"]]
+        growth = [o["lag_last_ms"] - o["lag_first_ms"] for o in measured["observers"]]
+        stop_ms = [1000 * t for t in stops]
+        if name == "unloaded":
+            unloaded_p99 = p99
+            p99_note = f"≤ {target_p99:.1f} (3 × echo p99 + 5)"
+            ok = ok and p99 <= target_p99
+        else:
+            p99_note = f"≤ {2 * unloaded_p99:.1f} (2 × unloaded)"
+            ok = ok and p99 <= 2 * unloaded_p99
+        ok = ok and min(rates) >= 20 and max(growth) < 20 and max(stop_ms) <= 550
+        rows += [
+            (f"{name}: command → state p50", p50, "ms", f"echo p50 {echo_p50:.2f} ms"),
+            (f"{name}: command → state p99", p99, "ms", p99_note),
+            (f"{name}: commands measured", len(trips), "", "10 Hz"),
+            (f"{name}: slowest observer", min(rates), "states/s", "≥ 20"),
+            (f"{name}: worst lag growth", max(growth), "ms", "first → last third, ≈ 0"),
+            (f"{name}: deadman stop, worst of 10", max(stop_ms), "ms", "≤ 550 after silence"),
+            (f"{name}: server CPU", 100 * cpu, "% of a core", ""),
+        ]
+        figures[name] = {
+            "round_trip_p50_ms": p50,
+            "round_trip_p99_ms": p99,
+            "commands": len(trips),
+            "observer_states_per_s": rates,
+            "observer_lag_growth_ms": growth,
+            "deadman_stop_ms": stop_ms,
+            "server_cpu_fraction": cpu,
+            "flood": tally,
+        }
+        if tally:
+            print(f"{name} flood ({args.flooders} × {args.flood_rate:g}/s): {tally}")
     baseline = {"echo_p50_ms": echo_p50, "echo_p99_ms": echo_p99, "echo_trips": len(echo_ms)}
     report("console_latency", rows, figures, baseline, args.json)
-    ok = p99 <= target_p99 and min(rates) >= 20 and max(growth) < 20
     print("targets met" if ok else "targets NOT met")
     return 0 if ok else 1
 

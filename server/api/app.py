@@ -16,6 +16,7 @@ from starlette.routing import Route
 from server.api import ws
 from server.api.gate import AuthLimiter, HostCheck
 from server.api.headers import SecurityHeaders
+from server.api.protocol import EventTexts
 from server.api.routes import (
     bridge,
     config,
@@ -111,6 +112,7 @@ def create_app(
     app.state.auth_limiter = auth_limiter or AuthLimiter.from_settings(settings)
     app.state.seats = ws.seats(settings)
     app.state.token_budgets = ws.TokenBudgets(settings)
+    app.state.event_texts = EventTexts()
     app.add_middleware(HostCheck)
 
     @app.exception_handler(ConsoleError)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import re
+from collections import OrderedDict
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -35,6 +36,7 @@ __all__ = [
     "SERVER_MESSAGE",
     "ClientMessage",
     "Count",
+    "EventTexts",
     "Number",
     "ServerMessage",
     "encode_event",
@@ -506,3 +508,40 @@ def encode_event(
     assert dataclasses.is_dataclass(body)
     data = {f.name: _plain(getattr(body, f.name)) for f in dataclasses.fields(body)}
     return EventMessage(seq=event.seq, time=event.time, kind=body.kind, data=data)
+
+
+class EventTexts:
+    """Each event's JSON text, encoded once for all viewers of one app: a ``state`` twice
+    at most, as its control holder sees it (``control.you``) and as everyone else does.
+    Keeps the last ``keep`` events' texts (every viewer reads the same recent events); a
+    viewer far behind gets its text encoded again."""
+
+    def __init__(self, keep: int = 256) -> None:
+        self.keep = keep
+        self.encoded = 0
+        """Texts encoded so far (for the tests: one per event and kind of viewer)."""
+        self._texts: OrderedDict[tuple[int, bool], tuple[Event, str | None]] = OrderedDict()
+
+    def text(
+        self, event: Event, *, width: int, height: int, client_label: str | None
+    ) -> str | None:
+        """What the client ``client_label`` gets for ``event`` (``None``: nothing)."""
+        body = event.body
+        you = (
+            isinstance(body, StateSnapshot)
+            and body.holder is not None
+            and body.holder == client_label
+        )
+        key = (id(event), you)
+        cached = self._texts.get(key)
+        if cached is not None and cached[0] is event:
+            return cached[1]
+        message = encode_event(
+            event, width=width, height=height, client_label=client_label if you else None
+        )
+        text = None if message is None else message.model_dump_json()
+        self.encoded += 1
+        self._texts[key] = (event, text)
+        while len(self._texts) > self.keep:
+            self._texts.popitem(last=False)
+        return text

@@ -36,9 +36,9 @@ from server.api.protocol import (
     PROTOCOL_VERSION,
     Ack,
     ErrorMessage,
+    EventTexts,
     Pong,
     Welcome,
-    encode_event,
     map_message,
     prompt_message,
     state_message,
@@ -226,7 +226,8 @@ async def _serve(websocket: WebSocket, *, operator: bool) -> None:
             role = Role.OBSERVER
         await websocket.accept()
         client = runtime.connect(role.value, role)
-        connection = _Connection(websocket, client, runtime, settings, shared)
+        texts: EventTexts = app.state.event_texts
+        connection = _Connection(websocket, client, runtime, settings, shared, texts)
         try:
             await connection.run()
         finally:
@@ -245,6 +246,7 @@ class _Connection:
         runtime: Runtime,
         settings: Settings,
         shared: Budget | None = None,
+        texts: EventTexts | None = None,
     ) -> None:
         self.websocket = websocket
         self.client = client
@@ -255,6 +257,7 @@ class _Connection:
         self._shared = shared or Budget(
             settings.max_messages_per_token_s, settings.max_bytes_per_token_s
         )
+        self._texts = texts or EventTexts()
         self._refused = 0
         self._told_at = -REFUSAL_EVERY_S
         self._closed = False
@@ -264,7 +267,10 @@ class _Connection:
 
     async def send(self, message: BaseModel) -> None:
         """Send one message (serialised, one sender at a time)."""
-        text = message.model_dump_json()
+        await self.send_text(message.model_dump_json())
+
+    async def send_text(self, text: str) -> None:
+        """Send one message's JSON text (one sender at a time)."""
         async with self._send_lock:
             if self._closed:
                 return
@@ -324,10 +330,10 @@ class _Connection:
         try:
             async for event in subscription:
                 scene = self.runtime.scene
-                message = encode_event(
+                text = self._texts.text(
                     event, width=scene.width, height=scene.height, client_label=self.client.label
                 )
-                if message is None:
+                if text is None:
                     continue
                 body = event.body
                 if isinstance(body, CommandDropped) and body.client == self.client.label:
@@ -337,7 +343,7 @@ class _Connection:
                         id=body.command_id,
                         of="teleop",
                     )
-                await self.send(message)
+                await self.send_text(text)
         except SubscriptionOverflowError as error:
             await self.close(CLOSE_TOO_SLOW, str(error))
         except (WebSocketDisconnect, RuntimeError, OSError):

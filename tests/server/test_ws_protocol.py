@@ -4,6 +4,7 @@ prompts answered once, the e-stop latch, and the handshake's token and origin ch
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 
 import pytest
@@ -472,3 +473,27 @@ def test_the_schema_covers_every_client_message_type() -> None:
         "confirm_reconnect",
         "ping",
     }
+
+
+def test_a_state_is_encoded_once_for_all_viewers_and_once_for_the_holder() -> None:
+    from server.api.protocol import EventTexts
+    from server.events import Event
+
+    console = make_console()
+    runtime = console.runtime
+    snapshot = dataclasses.replace(runtime.snapshot(), holder="alice", holder_role="operator")
+    event = Event(7, 1.5, snapshot)
+    texts = EventTexts()
+    seen = {
+        label: texts.text(event, width=7, height=5, client_label=label)
+        for label in ["bob", "carol", "alice", "dave", None]
+    }
+    assert texts.encoded == 2
+    assert json.loads(seen["alice"] or "")["control"]["you"] is True
+    assert {
+        json.loads(seen[k] or "")["control"]["you"] for k in ("bob", "carol", "dave", None)
+    } == {False}
+    assert texts.text(event, width=7, height=5, client_label="erin") is seen["bob"]
+    # Another event of the same number (a restarted bus) is encoded afresh.
+    texts.text(Event(7, 2.0, snapshot), width=7, height=5, client_label="bob")
+    assert texts.encoded == 3
