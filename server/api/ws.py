@@ -130,7 +130,7 @@ def _size(text: str | None, data: bytes | None, limit: int) -> int:
 def _stop_in(text: str | None) -> dict[str, Any] | None:
     """The small frame ``text`` as a message if it is a stop, else ``None`` (no replies:
     a sender over its budget is not answered frame by frame)."""
-    if text is None or nesting_depth(text, MAX_DEPTH) > MAX_DEPTH:
+    if text is None or "stop" not in text or nesting_depth(text, MAX_DEPTH) > MAX_DEPTH:
         return None
     try:
         raw = json.loads(text)
