@@ -12,9 +12,11 @@ p99 ≤ 3 × the echo's p99 + 5 ms; every observer ≥ 20 states/s with no growi
 The loaded run does the same while ``--flooders`` observers (default 40, a process of their
 own: ``tests/security/flood.py``) send ``--flood-rate`` pings a second each and come back
 when closed. Both runs also measure the deadman (``serve --speed 0.2``: a step takes 5 s):
-the operator starts a step and falls silent, ten times; the figure is when its
-``deadman_stop`` event arrived after its last message (an upper bound of the STOP: the
-robot got it first). Targets under load: p99 ≤ 2 × the unloaded p99, stop ≤ 550 ms.
+the operator starts a step and falls silent, ten times; the figure is the silence
+at which the deadman's watch tripped (its own count, from the last message the server read;
+the STOP goes to the driver in the same step) and when the ``deadman_stop`` event reached the
+operator after its last message (an upper bound: the loop publishes it after the STOP).
+Targets under load: p99 ≤ 2 × the unloaded p99, trip ≤ 550 ms.
 
     python benchmarks/console_latency.py [--seconds 30] [--observers 10] [--flooders 40]
         [--json PATH]
@@ -187,10 +189,13 @@ def end_flood(process: subprocess.Popen[str]) -> str:
     return out.strip()
 
 
-async def deadman_stops(port: int, tries: int) -> list[float]:
-    """Start a (5 s) step, ping twice, fall silent: when the deadman's stop event came."""
+async def deadman_stops(port: int, tries: int) -> tuple[list[float], list[float]]:
+    """Start a (5 s) step, ping twice, fall silent: when the deadman's stop event came after
+    the last message, and the silence at which the watch tripped (its own count, from the
+    last message the server read)."""
     url = f"ws://127.0.0.1:{port}/ws/operator?token={TOKENS['operator']}"
     stops: list[float] = []
+    silences: list[float] = []
     async with websockets.connect(url, max_queue=None) as ws:
         await ws.send(json.dumps({"type": "take_control", "id": 0}))
         for attempt in range(tries):
@@ -201,11 +206,13 @@ async def deadman_stops(port: int, tries: int) -> list[float]:
             last = time.monotonic()
             while True:
                 text = await asyncio.wait_for(ws.recv(), 10)
-                if '"deadman_stop"' in text and '"kind":"deadman_stop"' in text:
+                if '"kind":"deadman_stop"' in text:
                     stops.append(time.monotonic() - last)
+                    detail = json.loads(text)["data"]["detail"]  # "not heard for N ms …"
+                    silences.append(float(detail.split("for ", 1)[1].split(" ms", 1)[0]) / 1000)
                     break
             await asyncio.sleep(0.3)
-    return stops
+    return stops, silences
 
 
 def serve(port: int, speed: str, env: dict[str, str]) -> subprocess.Popen[str]:
@@ -221,7 +228,7 @@ def stop(process: subprocess.Popen[str]) -> None:
 
 def run_once(
     args: argparse.Namespace, env: dict[str, str], flooders: int
-) -> tuple[dict[str, Any], float, list[float], str]:
+) -> tuple[dict[str, Any], float, tuple[list[float], list[float]], str]:
     """One run (with ``flooders`` flooding, or none): latency, CPU, deadman stops, the flood."""
     port = free_port()
     console = serve(port, "max", env)
@@ -245,12 +252,12 @@ def run_once(
     console = serve(port, "0.2", env)
     crowd = flood(port, flooders, args.flood_rate) if flooders else None
     try:
-        stops = asyncio.run(deadman_stops(port, 10))
+        stops, silences = asyncio.run(deadman_stops(port, 10))
     finally:
         if crowd is not None:
             tally += "; deadman run: " + end_flood(crowd)
         stop(console)
-    return measured, cpu, stops, tally
+    return measured, cpu, (stops, silences), tally
 
 
 def main() -> int:
@@ -291,12 +298,13 @@ def main() -> int:
     figures: dict[str, Any] = {"targets": {"p99_ms": target_p99, "states_per_s": 20}}
     ok = True
     unloaded_p99 = 0.0
-    for name, (measured, cpu, stops, tally) in runs.items():
+    for name, (measured, cpu, (stops, silences), tally) in runs.items():
         trips = [1000 * t for t in measured["trips"]]
         p50, p99 = percentile(trips, 0.5), percentile(trips, 0.99)
         rates = [o["states_per_s"] for o in measured["observers"]]
         growth = [o["lag_last_ms"] - o["lag_first_ms"] for o in measured["observers"]]
         stop_ms = [1000 * t for t in stops]
+        trip_ms = [1000 * t for t in silences]
         if name == "unloaded":
             unloaded_p99 = p99
             p99_note = f"≤ {target_p99:.1f} (3 × echo p99 + 5)"
@@ -304,14 +312,15 @@ def main() -> int:
         else:
             p99_note = f"≤ {2 * unloaded_p99:.1f} (2 × unloaded)"
             ok = ok and p99 <= 2 * unloaded_p99
-        ok = ok and min(rates) >= 20 and max(growth) < 20 and max(stop_ms) <= 550
+        ok = ok and min(rates) >= 20 and max(growth) < 20 and max(trip_ms) <= 550
         rows += [
             (f"{name}: command → state p50", p50, "ms", f"echo p50 {echo_p50:.2f} ms"),
             (f"{name}: command → state p99", p99, "ms", p99_note),
             (f"{name}: commands measured", len(trips), "", "10 Hz"),
             (f"{name}: slowest observer", min(rates), "states/s", "≥ 20"),
             (f"{name}: worst lag growth", max(growth), "ms", "first → last third, ≈ 0"),
-            (f"{name}: deadman stop, worst of 10", max(stop_ms), "ms", "≤ 550 after silence"),
+            (f"{name}: deadman trip, worst of 10", max(trip_ms), "ms", "≤ 550 of silence"),
+            (f"{name}: its event seen, worst", max(stop_ms), "ms", "after the last message"),
             (f"{name}: server CPU", 100 * cpu, "% of a core", ""),
         ]
         figures[name] = {
@@ -320,7 +329,8 @@ def main() -> int:
             "commands": len(trips),
             "observer_states_per_s": rates,
             "observer_lag_growth_ms": growth,
-            "deadman_stop_ms": stop_ms,
+            "deadman_trip_silence_ms": trip_ms,
+            "deadman_event_after_last_message_ms": stop_ms,
             "server_cpu_fraction": cpu,
             "flood": tally,
         }
