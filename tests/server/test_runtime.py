@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 
 import pytest
 
@@ -104,8 +105,12 @@ def test_a_teleop_command_in_semi_auto_is_refused_and_the_mode_switch_lets_it_th
     assert [a for _, a, _ in console.driver.moves] == [Action.FORWARD]
 
 
-def test_the_cameras_stream_at_video_rate_during_a_move() -> None:
-    console = make_console(move_seconds=0.6, config=RuntimeConfig(video_hz=15.0))
+def test_the_cameras_stream_during_a_move_paced_at_the_video_rate() -> None:
+    """Frames keep coming while the robot drives, each a new picture, and never faster than
+    ``video_hz``. How many a second a machine renders is a benchmark's business
+    (``benchmarks/ui_rates.py``): this test waits for frames, not for a wall-clock count."""
+    video_hz = 15.0
+    console = make_console(move_seconds=5.0, config=RuntimeConfig(video_hz=video_hz))
     console.driver.cameras = True
 
     async def main() -> list[VideoCaptured]:
@@ -113,27 +118,24 @@ def test_the_cameras_stream_at_video_rate_during_a_move() -> None:
         await runtime.start()
         subscription = runtime.subscribe()
         runtime.connect("tab", Role.OBSERVER, keepalive=False, video=True)  # someone watches
-        operator = runtime.connect("op", Role.OPERATOR)
+        operator = runtime.connect("op", Role.OPERATOR, keepalive=False)  # alive: connected
         await runtime.take_control(operator)
         await runtime.teleop(operator, Action.FORWARD)
         videos: list[VideoCaptured] = []
-        end = asyncio.get_running_loop().time() + 0.6
-        while (left := end - asyncio.get_running_loop().time()) > 0:
-            try:
-                event = await asyncio.wait_for(subscription.get(), left)
-            except TimeoutError:
-                break
+        while sum(v.video.moving for v in videos) < 5:
+            event = await asyncio.wait_for(subscription.get(), 10.0)
             if isinstance(event.body, VideoCaptured):
                 videos.append(event.body)
-            runtime.heard(operator)  # the deadman: the driving client is alive
+        await runtime.teleop(operator, Action.STOP)
         await runtime.close()
         return videos
 
     videos = run(main())
     moving = [v.video for v in videos if v.video.moving]
-    assert len(videos) >= 5 and len(moving) >= 3, f"{len(videos)} frames, {len(moving)} moving"
     distinct = {v.front.tobytes() for v in moving}
     assert len(distinct) >= 3, "the picture changes while the robot drives"
+    gaps = [b.time - a.time for a, b in itertools.pairwise(moving)]
+    assert min(gaps) >= 0.9 / video_hz, f"frames {min(gaps) * 1000:.0f} ms apart"
 
 
 def test_a_failing_camera_is_reported_once_and_the_robot_keeps_going() -> None:
