@@ -182,8 +182,10 @@ def test_no_video_is_captured_while_nobody_shows_it() -> None:
         await asyncio.sleep(0.2)
         assert not [e for e in recorder.events if e.kind == "video"]
         tab = runtime.connect("tab", Role.OBSERVER, keepalive=False, video=True)
-        await asyncio.sleep(0.2)
-        assert len([e for e in recorder.events if e.kind == "video"]) >= 3
+        deadline = asyncio.get_running_loop().time() + 10.0  # frames, however fast rendered
+        while len([e for e in recorder.events if e.kind == "video"]) < 3:
+            assert asyncio.get_running_loop().time() < deadline, "no video for the tab"
+            await asyncio.sleep(0.01)
         await runtime.disconnect(tab)
         await asyncio.sleep(0.1)
         count = len([e for e in recorder.events if e.kind == "video"])
