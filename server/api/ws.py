@@ -245,8 +245,8 @@ class _Connection:
         client: Client,
         runtime: Runtime,
         settings: Settings,
-        shared: Budget | None = None,
-        texts: EventTexts | None = None,
+        shared: Budget,
+        texts: EventTexts,
     ) -> None:
         self.websocket = websocket
         self.client = client
@@ -254,10 +254,8 @@ class _Connection:
         self.settings = settings
         self._send_lock = asyncio.Lock()
         self._budget = Budget(settings.max_messages_per_s, settings.max_bytes_per_s)
-        self._shared = shared or Budget(
-            settings.max_messages_per_token_s, settings.max_bytes_per_token_s
-        )
-        self._texts = texts or EventTexts()
+        self._shared = shared
+        self._texts = texts
         self._refused = 0
         self._told_at = -REFUSAL_EVERY_S
         self._closed = False

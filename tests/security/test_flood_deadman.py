@@ -11,7 +11,6 @@ import asyncio
 import json
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -19,37 +18,18 @@ from tests.hri_web.conftest import ROOT
 from tests.server.console_helpers import (
     OBSERVER,
     OPERATOR,
-    Console,
-    WsClient,
     client,
+    drive_a_little,
     make_console,
     run,
     serving,
+    stop_after,
 )
 
 FLOODERS = 40
 RATE = 95.0
 TRIES = 10
 LIMIT_S = 0.55
-
-
-async def _stop_after(console: Console, count: int, *, timeout: float = 3.0) -> float:
-    deadline = time.monotonic() + timeout
-    while len(console.driver.stops) <= count:
-        assert time.monotonic() < deadline, "no STOP reached the driver"
-        await asyncio.sleep(0.002)
-    return console.driver.stops[count]
-
-
-async def _drive_then_fall_silent(ws: WsClient) -> float:
-    """Teleop with keepalives in between, as the teleop page does; when the last went out."""
-    for _ in range(3):
-        await ws.send({"type": "teleop", "action": "rotate_left"})
-        await asyncio.sleep(0.05)
-        await ws.send({"type": "ping"})
-        await asyncio.sleep(0.05)
-    await ws.send({"type": "teleop", "action": "rotate_right"})
-    return time.monotonic()
 
 
 def _flood(port: int, pad: int) -> subprocess.Popen[str]:
@@ -91,8 +71,8 @@ def test_forty_flooding_observers_do_not_delay_the_silence_stop_past_550_ms(
                 late = []
                 for _ in range(TRIES):
                     before = len(console.driver.stops)
-                    last_sent = await _drive_then_fall_silent(ws)
-                    stopped = await _stop_after(console, before)
+                    last_sent = await drive_a_little(ws)
+                    stopped = await stop_after(console, before)
                     late.append((stopped - operator.last_heard, stopped - last_sent))
                     await ws.expect("event", lambda m: m["kind"] == "deadman_stop", timeout=5)
                     await asyncio.sleep(0.2)

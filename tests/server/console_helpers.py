@@ -391,6 +391,26 @@ async def client(
         yield ws
 
 
+async def stop_after(console: Console, count: int, *, timeout: float = 3.0) -> float:
+    """When the driver heard a STOP beyond its first ``count``."""
+    deadline = time.monotonic() + timeout
+    while len(console.driver.stops) <= count:
+        assert time.monotonic() < deadline, "no STOP reached the driver"
+        await asyncio.sleep(0.002)
+    return console.driver.stops[count]
+
+
+async def drive_a_little(ws: WsClient) -> float:
+    """Teleop at 10 Hz with keepalives in between, as the teleop page does; the last send."""
+    for _ in range(3):
+        await ws.send({"type": "teleop", "action": "rotate_left"})
+        await asyncio.sleep(0.05)
+        await ws.send({"type": "ping"})
+        await asyncio.sleep(0.05)
+    await ws.send({"type": "teleop", "action": "rotate_right"})
+    return time.monotonic()
+
+
 def read_until_ready(process: subprocess.Popen[str], timeout: float = 30.0) -> str:
     """What ``hri-console serve`` printed up to its ``ready`` line (failing, with it all,
     if the process ended or took longer than ``timeout`` seconds)."""

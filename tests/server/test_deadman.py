@@ -12,38 +12,18 @@ from robot_bridge.types import MoveResult
 from sim.geometry import Heading, Pose
 from tests.server.console_helpers import (
     OPERATOR,
-    Console,
-    WsClient,
     client,
+    drive_a_little,
     make_console,
     run,
     serving,
+    stop_after,
 )
 
 TRIES = 20
 LIMIT_S = 0.5
 LONG_MOVE_S = 5.0
 """Longer than any try: the step the client drives is still under way when it goes."""
-
-
-async def _stop_after(console: Console, count: int, *, timeout: float = 3.0) -> float:
-    """When the driver heard a STOP beyond its first ``count``."""
-    deadline = time.monotonic() + timeout
-    while len(console.driver.stops) <= count:
-        assert time.monotonic() < deadline, "no STOP reached the driver"
-        await asyncio.sleep(0.002)
-    return console.driver.stops[count]
-
-
-async def _drive_a_little(ws: WsClient) -> float:
-    """Teleop at 10 Hz with keepalives in between, as the teleop page does; the last send."""
-    for _ in range(3):
-        await ws.send({"type": "teleop", "action": "rotate_left"})
-        await asyncio.sleep(0.05)
-        await ws.send({"type": "ping"})
-        await asyncio.sleep(0.05)
-    await ws.send({"type": "teleop", "action": "rotate_right"})
-    return time.monotonic()
 
 
 def test_closing_the_socket_mid_teleop_stops_the_robot_within_500_ms_20_of_20() -> None:
@@ -55,10 +35,10 @@ def test_closing_the_socket_mid_teleop_stops_the_robot_within_500_ms_20_of_20() 
             for _ in range(TRIES):
                 async with client(port, OPERATOR) as ws:
                     await ws.request({"type": "take_control"})
-                    await _drive_a_little(ws)
+                    await drive_a_little(ws)
                     before = len(console.driver.stops)
                     closed_at = time.monotonic()
-                stopped_at = await _stop_after(console, before)
+                stopped_at = await stop_after(console, before)
                 latencies.append(stopped_at - closed_at)
         return latencies
 
@@ -78,8 +58,8 @@ def test_a_silent_driver_gets_the_robot_stopped_within_500_ms_20_of_20() -> None
             for _ in range(TRIES):
                 before = len(console.driver.stops)
                 moves = len(console.driver.moves)
-                last_sent = await _drive_a_little(ws)
-                stopped_at = await _stop_after(console, before)
+                last_sent = await drive_a_little(ws)
+                stopped_at = await stop_after(console, before)
                 # Silent for 500 ms is the trigger; the STOP must follow within 500 ms of it.
                 late.append(stopped_at - (last_sent + 0.5))
                 event = await ws.expect("event", lambda m: m["kind"] == "deadman_stop")
@@ -108,7 +88,7 @@ def test_a_step_under_way_is_stopped_mid_step_when_the_driver_disconnects() -> N
                 await asyncio.sleep(0.3)  # the wheels turn
                 assert console.runtime.snapshot().moving
                 closed_at = time.monotonic()
-            stopped = await _stop_after(console, 0)
+            stopped = await stop_after(console, 0)
             while not console.driver.moves:
                 await asyncio.sleep(0.01)
             return stopped - closed_at
@@ -127,7 +107,7 @@ def test_a_step_under_way_is_stopped_mid_step_when_the_driver_falls_silent() -> 
             await ws.request({"type": "take_control"})
             sent = time.monotonic()
             await ws.send({"type": "teleop", "action": "forward"})
-            stopped = await _stop_after(console, 0)
+            stopped = await stop_after(console, 0)
             result = await ws.expect("event", lambda m: m["kind"] == "move_finished")
             assert result["data"]["result"] == "stopped"
             return stopped - sent
@@ -167,7 +147,7 @@ def test_releasing_control_mid_step_stops_the_robot_at_once() -> None:
             await asyncio.sleep(0.1)
             released = time.monotonic()
             await ws.request({"type": "release_control"})
-            stopped = await _stop_after(console, 0)
+            stopped = await stop_after(console, 0)
             event = await ws.expect("event", lambda m: m["kind"] == "deadman_stop")
             assert event["data"]["reason"] == "released"
             return stopped - released
