@@ -46,12 +46,10 @@ class Budget:
     def charge(self, size: int) -> Charge:
         """Count one frame of ``size`` bytes, refused or not (a refused sender still sends)."""
         now = self.clock()
-        window = self._window
-        window.append((now, size))
+        self._trim(now)
+        self._window.append((now, size))
         self._bytes += size
-        while window and now - window[0][0] > 1.0:
-            self._bytes -= window.popleft()[1]
-        count, total = len(window), self._bytes
+        count, total = len(self._window), self._bytes
         if count > 2 * self.messages or total > 2 * self.size:
             return Charge.OVER_TWICE
         if count > self.messages or total > self.size:
@@ -62,14 +60,18 @@ class Budget:
         """Whether one more frame of ``size`` would be within the budget; if so, count it
         (a refusal is not counted: for handshakes, where a refused one costs nothing more)."""
         now = self.clock()
+        self._trim(now)
+        if len(self._window) + 1 > self.messages or self._bytes + size > self.size:
+            return False
+        self._window.append((now, size))
+        self._bytes += size
+        return True
+
+    def _trim(self, now: float) -> None:
+        """Forget what left the one-second window."""
         window = self._window
         while window and now - window[0][0] > 1.0:
             self._bytes -= window.popleft()[1]
-        if len(window) + 1 > self.messages or self._bytes + size > self.size:
-            return False
-        window.append((now, size))
-        self._bytes += size
-        return True
 
     def used(self) -> tuple[int, int]:
         """Messages and bytes in the last second."""
