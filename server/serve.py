@@ -202,6 +202,9 @@ def run_server(
     )
     # uvicorn handles Ctrl-C itself (graceful shutdown, the lifespan stops the robot), then
     # raises the signal again for whoever called it: that is us, and we are done.
+    # The HTTP port is bound before the lifespan starts viser on a free loopback port, so
+    # that port can never be the one asked for here.
+    http_socket = config.bind_socket()
     with contextlib.suppress(KeyboardInterrupt):
-        asyncio.run(_ConsoleServer(config, announce).serve())
+        asyncio.run(_ConsoleServer(config, announce).serve(sockets=[http_socket]))
     out.print("stopped: the robot first, then the console", highlight=False)
