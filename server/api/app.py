@@ -28,6 +28,7 @@ from server.api.routes import (
     scene,
     status,
 )
+from server.api.routes._errors import HOST_REFUSED, ErrorOut
 from server.errors import (
     AuthError,
     ConsoleError,
@@ -105,6 +106,8 @@ def create_app(
         lifespan=lifespan,
         docs_url=None,  # served by routes.docs, with a Content-Security-Policy
         redoc_url=None,
+        # The Host check (gate.HostCheck) answers any request: every route may get it.
+        responses={400: {"model": ErrorOut, "description": HOST_REFUSED}},
     )
     app.add_middleware(SecurityHeaders)
     app.state.settings = settings
