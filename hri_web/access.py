@@ -1,11 +1,13 @@
-"""Who may see the viser console: tokens, from the page URL or a token panel.
+"""Who may see the viser console: tokens, from the cookie, the page URL or a token panel.
 
 viser has no authentication of its own. The console adds it: every element it shows is
 client-scoped, and a browser shows nothing but the token prompt until it has presented one
-of the console's tokens. A token can come in the page URL: viser's page connects its
-WebSocket to the address in its ``?websocket=`` parameter, so ``console_url`` puts the
-token on that address (``ws://HOST:PORT/?token=…``), where the console reads it back from
-the WebSocket handshake. Or the operator types it into the token panel.
+of the console's tokens. The gate in front of viser (``hri_web.gate``) takes it from the
+``hri_token`` cookie (set by the landing page, or by the console's own page opened with
+``?token=``, which ``console_url`` makes), or from ``?token=`` on the WebSocket address
+(``?websocket=ws://HOST:PORT/?token=…``, for programs), and hands it to viser on its own
+connection, where the session reads it back. Or the operator types it into the token panel,
+where a wrong one counts against the browser's address like any other.
 """
 
 from __future__ import annotations
@@ -15,19 +17,27 @@ from urllib.parse import parse_qs, urlsplit
 
 import viser
 
+from hri_web.gate import CLIENT_ADDRESS_HEADER
+from server.api.gate import FrontDoor
 from server.control import Role
+from server.errors import AuthError, TooManyAttemptsError
 from server.settings import Tokens
 
-__all__ = ["TokenGate", "console_url", "console_urls", "token_of_connection"]
+__all__ = [
+    "TokenGate",
+    "address_of_connection",
+    "console_url",
+    "console_urls",
+    "token_of_connection",
+]
 
 
-def console_url(host: str, port: int, token: str | None = None) -> str:
-    """The viser console's address; with ``token``, one that logs the browser in."""
+def console_url(host: str, port: int, token: str | None = None, *, tls: bool = False) -> str:
+    """The viser console's address (``https`` with TLS); with ``token``, one that logs the
+    browser in (the console's page moves the token into the cookie and out of the URL)."""
     shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
-    base = f"http://{shown}:{port}/"
-    if token is None:
-        return base
-    return f"{base}?websocket=ws://{shown}:{port}/?token={token}"
+    base = f"{'https' if tls else 'http'}://{shown}:{port}/"
+    return base if token is None else f"{base}?token={token}"
 
 
 def console_urls(
@@ -42,43 +52,56 @@ def console_urls(
         "teleop": f"{base}/teleop?token={tokens.operator}",
     }
     if viser_port:
-        urls["console"] = console_url(host, viser_port, tokens.operator)
-        urls["console-exp"] = console_url(host, viser_port, tokens.experimenter)
-        urls["console-obs"] = console_url(host, viser_port, tokens.observer)
+        urls["console"] = console_url(host, viser_port, tokens.operator, tls=tls)
+        urls["console-exp"] = console_url(host, viser_port, tokens.experimenter, tls=tls)
+        urls["console-obs"] = console_url(host, viser_port, tokens.observer, tls=tls)
     return urls
 
 
-def token_of_connection(server: viser.ViserServer, client: viser.ClientHandle) -> str | None:
-    """The ``?token=`` on the WebSocket address ``client`` connected to, if any.
-
-    viser does not expose the handshake; its connection table is read here (pinned by the
-    console's browser tests, which log in through the URL).
-    """
+def _handshake(server: viser.ViserServer, client: viser.ClientHandle) -> object | None:
+    """The request ``client`` connected with: viser does not expose it; its connection table
+    is read here (pinned by the console's browser tests, which log in through the gate)."""
     try:
         connection = server._websock_server._live_connections[client.client_id]
-        request = connection.request
+        return connection.request
     except (AttributeError, KeyError):
         return None
-    if request is None:
+
+
+def token_of_connection(server: viser.ViserServer, client: viser.ClientHandle) -> str | None:
+    """The token ``client`` presented (the gate puts it on viser's ``?token=``), if any."""
+    request = _handshake(server, client)
+    path = getattr(request, "path", None)
+    if not isinstance(path, str):
         return None
-    path = request.path
     values = parse_qs(urlsplit(path).query).get("token")
     return values[0] if values else None
 
 
+def address_of_connection(server: viser.ViserServer, client: viser.ClientHandle) -> str:
+    """The browser's address, as the gate named it (``unknown`` if it did not)."""
+    headers = getattr(_handshake(server, client), "headers", None)
+    address = headers.get(CLIENT_ADDRESS_HEADER) if headers is not None else None
+    return str(address) if address else "unknown"
+
+
 class TokenGate:
-    """The token prompt a browser sees until it is let in; ``admit(role)`` lets it in."""
+    """The token prompt a browser sees until it is let in; ``admit(role)`` lets it in. A
+    typed token is checked by ``door`` as the browser's (``address``): a wrong one counts,
+    and a held-back address is told how long to wait."""
 
     def __init__(
         self,
         client: viser.ClientHandle,
-        tokens: Tokens,
+        door: FrontDoor,
+        address: str,
         admit: Callable[[Role], None],
         *,
         wrong: bool = False,
     ) -> None:
         self.client = client
-        self.tokens = tokens
+        self.door = door
+        self.address = address
         self._admit = admit
         gui = client.gui
         self.folder = gui.add_folder("Token needed")
@@ -98,15 +121,19 @@ class TokenGate:
 
     def check(self, token: str) -> bool:
         """Let the browser in if ``token`` is one of the console's."""
-        role = self.tokens.role_of(token.strip())
-        if role is None:
-            self.client.add_notification(
-                "Wrong token",
-                "That is not one of this console's tokens.",
-                color="red",
-                auto_close_seconds=5.0,
+        try:
+            role = self.door.authenticate(
+                address=self.address, token=token.strip(), where="the viser token panel"
             )
+        except TooManyAttemptsError as error:
+            self._tell("Too many wrong tokens", f"{error}.")
+            return False
+        except AuthError:
+            self._tell("Wrong token", "That is not one of this console's tokens.")
             return False
         self.folder.remove()
-        self._admit(Role(role))
+        self._admit(role)
         return True
+
+    def _tell(self, title: str, body: str) -> None:
+        self.client.add_notification(title, body, color="red", auto_close_seconds=5.0)

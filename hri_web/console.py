@@ -21,6 +21,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import secrets
 import threading
 import time
 from dataclasses import dataclass
@@ -29,9 +30,10 @@ from urllib.parse import urlsplit
 import viser
 
 from hri_web.commands import CommandPort
-from hri_web.gate import GateLimits, ViserGate
+from hri_web.gate import GateLimits, ViserGate, tls_context, viser_behind_gate
 from hri_web.mirror import ConsoleMirror
 from hri_web.session import ConsoleSession
+from server.api.gate import FrontDoor
 from server.events import (
     Event,
     PromptOpened,
@@ -40,7 +42,6 @@ from server.events import (
     SubscriptionOverflowError,
 )
 from server.runtime import Runtime
-from server.settings import Tokens
 
 __all__ = ["ConsoleRates", "ViserConsole"]
 
@@ -67,26 +68,28 @@ class ConsoleRates:
 
 
 class ViserConsole:
-    """The viser console of ``runtime``, letting in the holders of ``tokens``."""
+    """The viser console of ``runtime``, letting in the holders of the tokens ``door``
+    knows, on the address and port its settings name (``port`` to choose another) and with
+    their TLS certificate, if any."""
 
     def __init__(
         self,
         runtime: Runtime,
-        tokens: Tokens,
+        door: FrontDoor,
         *,
-        host: str = "127.0.0.1",
-        port: int = 8080,
+        port: int | None = None,
         rates: ConsoleRates | None = None,
         limits: GateLimits | None = None,
-        allowed_origins: tuple[str, ...] = (),
     ) -> None:
+        settings = door.settings
         self.runtime = runtime
-        self.tokens = tokens
-        self.host = host
-        self.requested_port = port
+        self.door = door
+        self.tokens = door.tokens
+        self.host = settings.host
+        self.requested_port = settings.viser_port if port is None else port
         self.rates = rates or ConsoleRates()
         self.limits = limits or GateLimits()
-        self.allowed_origins = allowed_origins
+        self.allowed_origins = settings.allowed_origins
         self._gate: ViserGate | None = None
         self._keepalives: dict[str, ConsoleSession] = {}
         scene = runtime.scene
@@ -136,24 +139,23 @@ class ViserConsole:
         self._pump = asyncio.create_task(
             self._pump_events(self.runtime.subscribe(maxsize=512)), name="viser-console-pump"
         )
-        # viser itself listens on loopback only, on a port the OS picks: the gate is the
-        # only one that talks to it.
+        # viser itself listens on loopback only, on a port the OS picks, and answers only
+        # the gate (its secret header).
+        secret = secrets.token_urlsafe(32)
         server = await asyncio.to_thread(
-            viser.ViserServer,
-            host="127.0.0.1",
-            port=0,
-            label="USAR HRI console",
-            verbose=False,
+            viser_behind_gate, secret, port=0, label="USAR HRI console", verbose=False
         )
         self._server = server
         gate = ViserGate(
             host=self.host,
             port=self.requested_port,
             upstream_port=server.get_port(),
-            role_of=self.tokens.role_of,
+            door=self.door,
             origin_allowed=self._origin_allowed,
             keepalive=self._keepalive,
             limits=self.limits,
+            tls=tls_context(self.door.settings),
+            secret=secret,
         )
         try:
             await asyncio.to_thread(gate.start)

@@ -3,16 +3,25 @@
 viser's server accepts 50 MiB frames, checks no ``Origin`` and caps no connections, and
 none of that can be configured. So viser listens on a loopback port of its own that only
 this gate talks to, and the gate serves the console's public port (8080) in a thread and
-event loop of its own, so no amount of browser traffic reaches the runtime's loop:
+event loop of its own, so no amount of browser traffic reaches the runtime's loop. The gate
+checks what the HTTP port checks, with the same ``FrontDoor``:
 
-- the page: viser's single-file client (``GET /``), with ``no-referrer`` (its URL carries
-  the token) and ``nosniff``;
+- every request's ``Host`` (400 unless it names the console: DNS rebinding);
+- TLS when the console has a certificate (``--tls-cert/--tls-key``: HTTPS and WSS here too);
+- tokens: from ``?token=`` or the ``hri_token`` cookie the HTTP port's pages set (cookies
+  are per host, not per port, so the landing page's login lets the console in too); a wrong
+  one counts against the client's address in the limiter both ports share, and a held-back
+  address is refused (429, ``Retry-After``);
+- the page: viser's single-file client (``GET /``). Opened with a valid ``?token=`` it
+  redirects to itself without it, the token moved into the cookie, so the token leaves the
+  address bar; sent with ``no-referrer``, ``nosniff`` and ``no-store``;
 - the WebSocket, checked at the handshake before anything is read: a page's ``Origin`` must
   be one of the console's own (``origin_allowed``), connections are capped in all and, much
   lower, for those that present no valid token; then frames are capped (16 KiB without a
   token: the token prompt needs no more; 256 KiB with one) and rate-limited per connection
   (over ``messages_per_s`` it is closed, 1008), and the frames are passed on to viser both
-  ways. A frame over the cap is refused by its header, before its payload is read;
+  ways, the token and the client's address with them (``CLIENT_ADDRESS_HEADER``). A frame
+  over the cap is refused by its header, before its payload is read;
 - ``/hri-keepalive?nonce=…``: the keep-alive each admitted tab's page sends while it lives
   (``KEEPALIVE_JS``); a frozen tab stops sending, and the deadman stops a step it drives.
 """
@@ -22,15 +31,20 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import gzip
+import hmac
 import http
 import logging
+import math
+import ssl
 import threading
 import time
+import weakref
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from urllib.parse import parse_qs, urlsplit
+from typing import Any
+from urllib.parse import parse_qsl, urlencode, urlsplit
 
 import viser
 import websockets
@@ -40,7 +54,20 @@ from websockets.datastructures import Headers
 from websockets.http11 import Request, Response
 from websockets.typing import Subprotocol
 
-__all__ = ["KEEPALIVE_JS", "KEEPALIVE_PATH", "GateLimits", "ViserGate"]
+from server.api.gate import FrontDoor, cookie_header, cookie_token, host_refusal
+from server.errors import AuthError, TooManyAttemptsError
+from server.settings import Settings, is_loopback
+
+__all__ = [
+    "CLIENT_ADDRESS_HEADER",
+    "GATE_HEADER",
+    "KEEPALIVE_JS",
+    "KEEPALIVE_PATH",
+    "GateLimits",
+    "ViserGate",
+    "tls_context",
+    "viser_behind_gate",
+]
 
 log = logging.getLogger(__name__)
 
@@ -69,6 +96,74 @@ connection lives in a worker too. ``%`` placeholders: ``nonce`` (a JSON string),
 
 CLOSE_FLOOD = 1008
 
+CLIENT_ADDRESS_HEADER = "X-HRI-Client-Address"
+"""The header on the gate's connection to viser that names the browser's address (viser
+sees only the gate's), so the token prompt counts wrong tokens against the right one."""
+
+
+GATE_HEADER = "X-HRI-Gate"
+"""The header with which the gate names itself to viser: viser's loopback port refuses every
+request without it (a page in the operator's browser can open a WebSocket to any local
+port, but cannot add a header to it)."""
+
+_VISER_START = threading.Lock()
+
+
+def viser_behind_gate(secret: str, **options: Any) -> viser.ViserServer:
+    """A ``viser.ViserServer`` on a loopback port (``options`` as viser takes them) that
+    answers only requests carrying ``GATE_HEADER: secret``: 403 for anything else, page or
+    handshake, before a frame is read; and that prints no banner (its port is not one to
+    open). viser offers neither, so its server is started with ``websockets``' ``serve``
+    wrapped (viser calls it by module attribute while it starts; the gate imported its own
+    reference, and the lock keeps two starts apart)."""
+    import rich
+    import websockets.asyncio.server as ws_server
+
+    original = ws_server.serve
+
+    def serve(handler: Any, *args: Any, process_request: Any = None, **kwargs: Any) -> Any:
+        def check(connection: ServerConnection, request: Request) -> Response | None:
+            presented = request.headers.get(GATE_HEADER, "")
+            if not hmac.compare_digest(presented.encode(), secret.encode()):
+                return _response(
+                    http.HTTPStatus.FORBIDDEN,
+                    b"this port is the console's own; open the console's public port",
+                    {"Content-Type": "text/plain; charset=utf-8", "Connection": "close"},
+                )
+            return process_request(connection, request) if process_request else None
+
+        return original(handler, *args, process_request=check, **kwargs)
+
+    with _VISER_START:
+        console = rich.get_console()
+        quiet = console.quiet
+        ws_server.serve = serve  # type: ignore[misc,assignment]
+        console.quiet = True
+        try:
+            return viser.ViserServer(host="127.0.0.1", **options)
+        finally:
+            ws_server.serve = original  # type: ignore[misc]
+            console.quiet = quiet
+
+
+def tls_context(settings: Settings) -> ssl.SSLContext | None:
+    """The server side of TLS for ``settings``' certificate, or ``None`` without one."""
+    if settings.tls_cert is None or settings.tls_key is None:
+        return None
+    context = ssl.create_default_context(ssl.Purpose.CLIENT_AUTH)
+    context.load_cert_chain(settings.tls_cert, settings.tls_key)
+    return context
+
+
+@dataclass(frozen=True, slots=True)
+class _Handshake:
+    """What a browser's handshake presented: its address and token, and whether the token
+    is one of the console's."""
+
+    address: str
+    token: str | None
+    admitted: bool
+
 
 @dataclass(frozen=True, slots=True)
 class GateLimits:
@@ -95,9 +190,10 @@ def _index_html() -> bytes:
 class ViserGate:
     """Serves ``host:port`` in front of viser on ``127.0.0.1:upstream_port``.
 
-    ``role_of(token)`` names a token's role (or ``None``); ``origin_allowed(origin, host)``
-    decides a page's ``Origin``; ``keepalive(nonce)`` is told of each keep-alive (it returns
-    whether the nonce is one of an admitted tab).
+    ``door`` checks hosts and tokens (shared with the HTTP port); ``origin_allowed(origin,
+    host)`` decides a page's ``Origin``; ``keepalive(nonce)`` is told of each keep-alive (it
+    returns whether the nonce is one of an admitted tab); with ``tls`` the port speaks TLS;
+    ``secret`` is what it names itself with to viser (``viser_behind_gate``).
     """
 
     def __init__(
@@ -106,18 +202,25 @@ class ViserGate:
         host: str,
         port: int,
         upstream_port: int,
-        role_of: Callable[[str | None], str | None],
+        door: FrontDoor,
         origin_allowed: Callable[[str | None, str | None], bool],
         keepalive: Callable[[str], bool],
         limits: GateLimits | None = None,
+        tls: ssl.SSLContext | None = None,
+        secret: str = "",
     ) -> None:
         self.host = host
+        self.secret = secret
         self.requested_port = port
         self.upstream_port = upstream_port
-        self.role_of = role_of
+        self.door = door
         self.origin_allowed = origin_allowed
         self.keepalive = keepalive
         self.limits = limits or GateLimits()
+        self.tls = tls
+        self._handshakes: weakref.WeakKeyDictionary[ServerConnection, _Handshake] = (
+            weakref.WeakKeyDictionary()
+        )
         self.port = 0
         self.connections = 0
         self.without_token = 0
@@ -167,6 +270,7 @@ class ViserGate:
             process_request=self._process_request,
             select_subprotocol=_viser_subprotocol,
             max_size=self.limits.frame_bytes,
+            ssl=self.tls,
             compression=None,
             open_timeout=5,
             ping_interval=5,
@@ -178,20 +282,30 @@ class ViserGate:
             await self._stop.wait()
 
     # -- the handshake --------------------------------------------------------------------------
-    def _refuse(self, status: http.HTTPStatus, detail: str) -> Response:
-        log.warning("viser gate refused a connection: %s", detail)
-        return Response(
-            status.value,
-            status.phrase,
-            Headers({"Content-Type": "text/plain; charset=utf-8", "Connection": "close"}),
+    def _refuse(
+        self, status: http.HTTPStatus, detail: str, headers: dict[str, str] | None = None
+    ) -> Response:
+        log.warning("viser gate refused a request: %s", detail)
+        return _response(
+            status,
             detail.encode(),
+            {"Content-Type": "text/plain; charset=utf-8", "Connection": "close", **(headers or {})},
         )
 
+    def _held_back(self, error: TooManyAttemptsError) -> Response:
+        retry = {"Retry-After": str(math.ceil(error.retry_after_s))}
+        return self._refuse(http.HTTPStatus.TOO_MANY_REQUESTS, str(error), retry)
+
     def _process_request(self, connection: ServerConnection, request: Request) -> Response | None:
+        host = request.headers.get("Host")
+        if not self.door.host_allowed(host):
+            return self._refuse(http.HTTPStatus.BAD_REQUEST, host_refusal(host))
+        address = _address(connection, request)
         if request.headers.get("Upgrade", "").lower() != "websocket":
-            return self._serve_page(request)
+            secure = _secure(connection, request, self.tls is not None)
+            return self._serve_page(request, address, secure=secure)
         origin = request.headers.get("Origin")
-        if not self.origin_allowed(origin, request.headers.get("Host")):
+        if not self.origin_allowed(origin, host):
             return self._refuse(
                 http.HTTPStatus.FORBIDDEN,
                 f"origin {origin!r} may not open this console's WebSocket",
@@ -202,40 +316,70 @@ class ViserGate:
                 http.HTTPStatus.SERVICE_UNAVAILABLE,
                 f"the console has {limits.max_connections} connections already; close a tab",
             )
-        path = urlsplit(request.path)
-        if (
-            path.path != KEEPALIVE_PATH
-            and self._token_role(request) is None
-            and self.without_token >= limits.max_without_token
-        ):
+        if urlsplit(request.path).path == KEEPALIVE_PATH:
+            return None  # a nonce, not a token: an admitted tab's, or closed at its first word
+        token = _query_token(request.path) or cookie_token(request.headers.get("Cookie"))
+        try:
+            self.door.authenticate(address=address, token=token, where="the viser port")
+            admitted = True
+        except TooManyAttemptsError as error:
+            return self._held_back(error)
+        except AuthError:
+            admitted = False
+        if not admitted and self.without_token >= limits.max_without_token:
             return self._refuse(
                 http.HTTPStatus.SERVICE_UNAVAILABLE,
                 f"{limits.max_without_token} tabs wait for a token already; open the "
                 "console with the link hri-console serve printed",
             )
+        self._handshakes[connection] = _Handshake(address, token, admitted)
         return None
 
-    def _serve_page(self, request: Request) -> Response:
-        path = urlsplit(request.path).path
-        if path not in ("/", "/index.html"):
-            return Response(404, "Not Found", Headers({"Content-Type": "text/plain"}), b"not found")
+    def _serve_page(self, request: Request, address: str, *, secure: bool) -> Response:
+        parts = urlsplit(request.path)
+        if parts.path not in ("/", "/index.html"):
+            return _response(
+                http.HTTPStatus.NOT_FOUND, b"not found", {"Content-Type": "text/plain"}
+            )
+        query = parse_qsl(parts.query, keep_blank_values=True)
+        token = next((value for key, value in query if key == "token"), None)
+        cookie = cookie_token(request.headers.get("Cookie"))
+        presented = token or cookie
+        headers: dict[str, str] = {}
+        if presented:
+            try:
+                self.door.authenticate(address=address, token=presented, where="GET / (viser)")
+            except TooManyAttemptsError as error:
+                return self._held_back(error)
+            except AuthError:
+                if cookie:  # a stale cookie (another run's token) is dropped
+                    headers["Set-Cookie"] = cookie_header(None, secure=secure)
+            else:
+                if token:  # into the cookie, out of the address bar
+                    rest = [(key, value) for key, value in query if key != "token"]
+                    location = parts.path + (f"?{urlencode(rest)}" if rest else "")
+                    cookie_value = cookie_header(token, secure=secure)
+                    return _response(
+                        http.HTTPStatus.SEE_OTHER,
+                        b"",
+                        {
+                            "Location": location,
+                            "Set-Cookie": cookie_value,
+                            "Cache-Control": "no-store",
+                        },
+                    )
         zipped = "gzip" in request.headers.get("Accept-Encoding", "")
         body = self._page_gzip if zipped else self._page
-        headers = Headers(
+        headers.update(
             {
                 "Content-Type": "text/html; charset=utf-8",
-                "Content-Length": str(len(body)),
                 "Content-Encoding": "gzip" if zipped else "identity",
                 "Referrer-Policy": "no-referrer",
                 "X-Content-Type-Options": "nosniff",
                 "Cache-Control": "no-store",
             }
         )
-        return Response(200, "OK", headers, body)
-
-    def _token_role(self, request: Request) -> str | None:
-        values = parse_qs(urlsplit(request.path).query).get("token")
-        return self.role_of(values[0]) if values else None
+        return _response(http.HTTPStatus.OK, body, headers)
 
     # -- connections ----------------------------------------------------------------------------
     async def _handle(self, connection: ServerConnection) -> None:
@@ -244,20 +388,20 @@ class ViserGate:
         if urlsplit(request.path).path == KEEPALIVE_PATH:
             await self._keepalive(connection, request)
             return
-        with_token = self._token_role(request) is not None
+        handshake = self._handshakes.pop(connection)
         self.connections += 1
-        if not with_token:
+        if not handshake.admitted:
             self.without_token += 1
             connection.protocol.max_message_size = self.limits.frame_bytes_without_token
         try:
-            await self._proxy(connection, request)
+            await self._proxy(connection, request, handshake)
         finally:
             self.connections -= 1
-            if not with_token:
+            if not handshake.admitted:
                 self.without_token -= 1
 
     async def _keepalive(self, connection: ServerConnection, request: Request) -> None:
-        nonce = (parse_qs(urlsplit(request.path).query).get("nonce") or [""])[0]
+        nonce = dict(parse_qsl(urlsplit(request.path).query)).get("nonce", "")
         connection.protocol.max_message_size = 64
         times: deque[float] = deque()
         self.connections += 1
@@ -274,11 +418,23 @@ class ViserGate:
         finally:
             self.connections -= 1
 
-    async def _proxy(self, browser: ServerConnection, request: Request) -> None:
+    async def _proxy(
+        self, browser: ServerConnection, request: Request, handshake: _Handshake
+    ) -> None:
         protocols = [browser.subprotocol] if browser.subprotocol else None
+        parts = urlsplit(request.path)
+        # The token viser's session reads (from the URL or the cookie), never the cookie.
+        query = [(k, v) for k, v in parse_qsl(parts.query, keep_blank_values=True) if k != "token"]
+        if handshake.token:
+            query.append(("token", handshake.token))
+        path = parts.path + (f"?{urlencode(query)}" if query else "")
         try:
             upstream = await connect(
-                f"ws://127.0.0.1:{self.upstream_port}{request.path}",
+                f"ws://127.0.0.1:{self.upstream_port}{path}",
+                additional_headers={
+                    CLIENT_ADDRESS_HEADER: handshake.address,
+                    GATE_HEADER: self.secret,
+                },
                 subprotocols=protocols,
                 max_size=None,
                 compression=None,
@@ -315,6 +471,35 @@ class ViserGate:
                     with contextlib.suppress(asyncio.CancelledError, websockets.ConnectionClosed):
                         await task
         await browser.close()
+
+
+def _response(status: http.HTTPStatus, body: bytes, headers: dict[str, str]) -> Response:
+    headers = {**headers, "Content-Length": str(len(body))}
+    return Response(status.value, status.phrase, Headers(headers), body)
+
+
+def _address(connection: ServerConnection, request: Request) -> str:
+    """The browser's address: the peer's, or, from a reverse proxy on loopback, the last one
+    in ``X-Forwarded-For`` (as uvicorn takes it on the HTTP port)."""
+    peer = connection.remote_address
+    address = str(peer[0]) if peer else "unknown"
+    forwarded = request.headers.get("X-Forwarded-For")
+    if forwarded and is_loopback(address):
+        return forwarded.split(",")[-1].strip() or address
+    return address
+
+
+def _secure(connection: ServerConnection, request: Request, tls: bool) -> bool:
+    """Whether the browser reached the page over HTTPS (here, or at a proxy on loopback)."""
+    if tls:
+        return True
+    peer = connection.remote_address
+    proto = request.headers.get("X-Forwarded-Proto", "")
+    return bool(peer) and is_loopback(str(peer[0])) and proto.lower() == "https"
+
+
+def _query_token(path: str) -> str | None:
+    return next((v for k, v in parse_qsl(urlsplit(path).query) if k == "token"), None) or None
 
 
 def _viser_subprotocol(

@@ -53,19 +53,18 @@ async def landing(request: Request) -> Response:
     if visitor.token and visitor.from_query:
         return login_redirect(request, visitor.token)
     role = visitor.role.value if visitor.role else None
-    token = visitor.token
     runtime = getattr(request.app.state, "runtime", None)
     viser_port = getattr(runtime, "viser_port", None)
     host = request.url.hostname or "127.0.0.1"
+    settings: Settings = request.app.state.settings
+    # No token in the link: the cookie this page set lets the console in (per host, not port).
+    console = console_url(host, viser_port, tls=settings.tls) if viser_port else None
     if role is not None:
-        assert token is not None
-        console = console_url(host, viser_port, token) if viser_port else None
         rights = (
             f'<p class="role" id="role">Your token is the <b>{role}</b>\'s: you may '
             f"{ROLE_RIGHTS[role]}.</p>"
         )
     else:
-        console = console_url(host, viser_port) if viser_port else None
         problem = "is not one of this console's" if visitor.rejected else "was not presented"
         rights = (
             f'<p class="role none" id="role">A token {problem}: the console and the teleop '
@@ -107,8 +106,8 @@ async def teleop_page(request: Request) -> Response:
     runtime = getattr(request.app.state, "runtime", None)
     viser_port = getattr(runtime, "viser_port", None)
     console = None
-    if viser_port and visitor.token:
-        console = console_url(request.url.hostname or "127.0.0.1", viser_port, visitor.token)
+    if viser_port and visitor.token:  # the cookie lets the frame in
+        console = console_url(request.url.hostname or "127.0.0.1", viser_port, tls=settings.tls)
     config = {
         "viserPort": viser_port,
         "deadmanMs": round(settings.deadman_s * 1000),

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any, cast
 import viser
 from viser._messages import RunJavascriptMessage
 
-from hri_web.access import TokenGate, token_of_connection
+from hri_web.access import TokenGate, address_of_connection, token_of_connection
 from hri_web.gate import KEEPALIVE_JS, KEEPALIVE_PATH
 from hri_web.mirror import Changes
 from hri_web.panels.control import ControlPanel
@@ -113,7 +113,10 @@ class ConsoleSession:
         if role is not None:
             self.admit(Role(role))
         else:
-            self.gate = TokenGate(client, console.tokens, self.admit, wrong=token is not None)
+            address = address_of_connection(console.server, client)
+            self.gate = TokenGate(
+                client, console.door, address, self.admit, wrong=token is not None
+            )
 
     @property
     def label(self) -> str:

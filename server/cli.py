@@ -244,14 +244,8 @@ def serve(
         except PolicyError as error:
             raise _fail(error) from None
 
-    def viser_console(runtime: Any, tokens: Any) -> ViserConsole:
-        return ViserConsole(
-            runtime,
-            tokens,
-            host=settings.host,
-            port=settings.viser_port,
-            allowed_origins=settings.allowed_origins,
-        )
+    def viser_console(runtime: Any, door: Any) -> ViserConsole:
+        return ViserConsole(runtime, door)
 
     try:
         run_server(

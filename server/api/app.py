@@ -14,7 +14,7 @@ from starlette.exceptions import HTTPException
 from starlette.routing import Route
 
 from server.api import ws
-from server.api.gate import AuthLimiter, HostCheck
+from server.api.gate import AuthLimiter, FrontDoor, HostCheck
 from server.api.headers import SecurityHeaders
 from server.api.protocol import EventTexts
 from server.api.routes import (
@@ -50,8 +50,9 @@ class Companion(Protocol):
     async def close(self) -> None: ...
 
 
-CompanionFactory = Callable[[Runtime, Tokens], Companion]
-"""Makes a companion of the started runtime, knowing the console's tokens."""
+CompanionFactory = Callable[[Runtime, FrontDoor], Companion]
+"""Makes a companion of the started runtime, knowing the console's front door (its tokens,
+``Host`` check and wrong-token limiter)."""
 
 _STATUS: list[tuple[type[ConsoleError], int]] = [
     (TooManyAttemptsError, 429),
@@ -90,7 +91,7 @@ def create_app(
         started: list[Companion] = []
         try:
             for make in companions:
-                companion = make(runtime, app.state.tokens)
+                companion = make(runtime, app.state.door)
                 await companion.start()
                 started.append(companion)
             yield
@@ -113,6 +114,7 @@ def create_app(
     app.state.settings = settings
     app.state.tokens = tokens or resolve_tokens(settings)
     app.state.auth_limiter = auth_limiter or AuthLimiter.from_settings(settings)
+    app.state.door = FrontDoor(settings, app.state.tokens, app.state.auth_limiter)
     app.state.seats = ws.seats(settings)
     app.state.token_budgets = ws.TokenBudgets(settings)
     app.state.event_texts = EventTexts()

@@ -17,10 +17,12 @@ from __future__ import annotations
 import ipaddress
 import logging
 import math
+import threading
 import time
 from collections import deque
 from collections.abc import Awaitable, Callable, MutableMapping
 from dataclasses import dataclass
+from http.cookies import CookieError, SimpleCookie
 from typing import Any
 from urllib.parse import urlencode, urlsplit
 
@@ -34,12 +36,16 @@ from server.settings import Settings, Tokens, is_loopback
 __all__ = [
     "TOKEN_COOKIE",
     "AuthLimiter",
+    "FrontDoor",
     "HostCheck",
     "PageVisitor",
     "admit_websocket",
     "authenticate",
+    "cookie_header",
+    "cookie_token",
     "forget_token",
     "host_allowed",
+    "host_refusal",
     "login_redirect",
     "origin_allowed",
     "page_visitor",
@@ -61,7 +67,8 @@ Clock = Callable[[], float]
 
 class AuthLimiter:
     """Counts wrong tokens per client address within a sliding window (``clock`` in seconds,
-    monotonic; injectable so tests do not depend on the machine's speed)."""
+    monotonic; injectable so tests do not depend on the machine's speed). Both ports share
+    one, from their own threads: every call takes its lock."""
 
     def __init__(
         self, *, max_failures: int, window_s: float, clock: Clock = time.monotonic
@@ -70,6 +77,7 @@ class AuthLimiter:
         self.window_s = window_s
         self._clock = clock
         self._failures: dict[str, deque[float]] = {}
+        self._lock = threading.Lock()
 
     @classmethod
     def from_settings(cls, settings: Settings, *, clock: Clock = time.monotonic) -> AuthLimiter:
@@ -91,20 +99,22 @@ class AuthLimiter:
 
     def retry_after(self, address: str) -> float | None:
         """Seconds until ``address`` may try again, or ``None`` if it may now."""
-        times = self._recent(address)
-        if len(times) < self.max_failures:
-            return None
-        return times[-self.max_failures] + self.window_s - self._clock()
+        with self._lock:
+            times = self._recent(address)
+            if len(times) < self.max_failures:
+                return None
+            return times[-self.max_failures] + self.window_s - self._clock()
 
     def fail(self, address: str) -> int:
         """Count a wrong token from ``address``; how many it has within the window."""
-        times = self._recent(address)
-        if address not in self._failures:
-            if len(self._failures) >= _MAX_ADDRESSES:
-                del self._failures[next(iter(self._failures))]
-            self._failures[address] = times
-        times.append(self._clock())
-        return len(times)
+        with self._lock:
+            times = self._recent(address)
+            if address not in self._failures:
+                if len(self._failures) >= _MAX_ADDRESSES:
+                    del self._failures[next(iter(self._failures))]
+                self._failures[address] = times
+            times.append(self._clock())
+            return len(times)
 
 
 def authenticate(
@@ -144,6 +154,35 @@ def authenticate(
             )
         raise AuthError("the token is not one of this console's")
     return Role(role)
+
+
+@dataclass(frozen=True, slots=True)
+class FrontDoor:
+    """What every port of the console checks a caller against: the settings (``Host``, TLS),
+    the tokens, and one wrong-token limiter, so guesses on the HTTP port and on the viser
+    port count together per address."""
+
+    settings: Settings
+    tokens: Tokens
+    limiter: AuthLimiter
+
+    def host_allowed(self, host_header: str | None) -> bool:
+        """Whether ``host_header`` names this console (``host_allowed``)."""
+        return host_allowed(host_header, self.settings)
+
+    def authenticate(self, *, address: str, token: str | None, where: str) -> Role:
+        """``authenticate`` with this door's tokens and limiter."""
+        return authenticate(self.tokens, self.limiter, address=address, token=token, where=where)
+
+
+def host_refusal(host: str | None) -> str:
+    """What a refused ``Host`` is told."""
+    if not host:
+        return "no Host header: this console answers only requests that name it"
+    return (
+        f"Host {host!r} is not one this console answers to: open it by its address, or "
+        "list the name with --allowed-hosts / HRI_ALLOWED_HOSTS"
+    )
 
 
 # -- pages: the token once in the URL, then in a cookie ------------------------------------
@@ -198,6 +237,35 @@ def login_redirect(request: Request, token: str) -> Response:
         path="/",
     )
     return response
+
+
+def cookie_header(token: str | None, *, secure: bool) -> str:
+    """A ``Set-Cookie`` value for a port that is not FastAPI's (the viser gate): the token's
+    cookie as ``login_redirect`` sets it, or (``None``) the cookie dropped."""
+    jar: SimpleCookie = SimpleCookie()
+    jar[TOKEN_COOKIE] = token or ""
+    morsel = jar[TOKEN_COOKIE]
+    morsel["path"] = "/"
+    morsel["httponly"] = True
+    morsel["samesite"] = "strict"
+    if secure:
+        morsel["secure"] = True
+    if token is None:
+        morsel["max-age"] = 0
+    return morsel.OutputString()
+
+
+def cookie_token(cookie_header_value: str | None) -> str | None:
+    """The token in a request's ``Cookie`` header, if any."""
+    if not cookie_header_value:
+        return None
+    jar: SimpleCookie = SimpleCookie()
+    try:
+        jar.load(cookie_header_value)
+    except CookieError:
+        return None
+    morsel = jar.get(TOKEN_COOKIE)
+    return morsel.value if morsel is not None and morsel.value else None
 
 
 def forget_token(response: Response) -> None:
@@ -271,12 +339,7 @@ class HostCheck:
         if host_allowed(host, settings):
             await self.app(scope, receive, send)
             return
-        detail = (
-            f"Host {host!r} is not one this console answers to: open it by its address, or "
-            "list the name with --allowed-hosts / HRI_ALLOWED_HOSTS"
-            if host
-            else "no Host header: this console answers only requests that name it"
-        )
+        detail = host_refusal(host)
         log.warning("refused Host %r from %s", host, (scope.get("client") or ("?",))[0])
         if scope["type"] == "http":
             response = JSONResponse({"code": "host_not_allowed", "detail": detail}, 400)

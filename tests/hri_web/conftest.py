@@ -25,8 +25,8 @@ from playwright.sync_api import Browser, Page, Playwright, sync_playwright
 
 from hri_web import ViserConsole, console_url, pages
 from server.api.app import create_app
+from server.api.gate import FrontDoor
 from server.runtime import Runtime
-from server.settings import Tokens
 from tests.server.console_helpers import EXPERIMENTER, TOKENS, Console, read_until_ready, settings
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -162,12 +162,12 @@ def in_process_factory() -> Iterator[Any]:
     """Serve a test ``Console`` (scripted controller) with the viser console, in a thread."""
     stops: list[Any] = []
 
-    def serve(console: Console) -> Served:
+    def serve(console: Console, **overrides: Any) -> Served:
         http_port, viser_port = free_port(), free_port()
-        app_settings = settings(viser_port=viser_port)
+        app_settings = settings(viser_port=viser_port, **overrides)
 
-        def viser(runtime: Runtime, tokens: Tokens) -> ViserConsole:
-            return ViserConsole(runtime, tokens, port=viser_port)
+        def viser(runtime: Runtime, door: FrontDoor) -> ViserConsole:
+            return ViserConsole(runtime, door, port=viser_port)
 
         app = create_app(
             app_settings, lambda: console.runtime, companions=[viser], routers=[pages.router]

@@ -53,7 +53,7 @@ def take_control(page: Page, served: Served) -> None:
         except AssertionError:
             continue
     expect(page.locator("#status")).to_contain_text("— you", timeout=1_000)
-    expect(page.locator("#console")).to_have_attribute("src", served.console(OPERATOR))
+    expect(page.locator("#console")).to_have_attribute("src", served.console(None))
 
 
 def test_the_landing_page_links_everything_and_says_what_the_token_allows(
@@ -65,8 +65,9 @@ def test_the_landing_page_links_everything_and_says_what_the_token_allows(
     page.get_by_role("button", name="Enter").click()
     expect(page.locator("#role")).to_contain_text("observer")
     expect(page.locator("#role")).to_contain_text("drive nothing")
-    expect(page.locator("#console-link")).to_have_attribute("href", served.console(OBSERVER))
-    # The token left the address bar for an HttpOnly cookie; the links need it no more.
+    # The token left the address bar for an HttpOnly cookie; the links need it no more (the
+    # console's port is on the same host, so the cookie lets it in too).
+    expect(page.locator("#console-link")).to_have_attribute("href", served.console(None))
     assert "token=" not in page.url
     expect(page.locator("#teleop-link")).to_have_attribute("href", "/teleop")
     expect(page.locator("#docs-link")).to_have_attribute("href", "/docs")

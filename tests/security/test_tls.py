@@ -1,10 +1,12 @@
-"""TLS: ``--tls-cert/--tls-key`` serve HTTPS and WSS on the FastAPI port (a self-signed
-certificate made here with the openssl CLI), the printed URLs say so, and the page's cookie
-is ``Secure``. The files are checked at start: both or neither, and each must exist."""
+"""TLS: ``--tls-cert/--tls-key`` serve HTTPS and WSS on the FastAPI port and the viser
+console's (a self-signed certificate made here with the openssl CLI), the printed URLs say
+so, and the pages' cookie is ``Secure``. The files are checked at start: both or neither,
+and each must exist."""
 
 from __future__ import annotations
 
 import asyncio
+import re
 import shutil
 import ssl
 import subprocess
@@ -13,7 +15,9 @@ from pathlib import Path
 import httpx
 import pydantic
 import pytest
+import viser
 import websockets
+from websockets.typing import Subprotocol
 
 from server.settings import Settings
 from tests.security.test_tokens import STRONG
@@ -73,3 +77,21 @@ def test_serve_speaks_https_and_wss_with_a_certificate(certificate: tuple[Path, 
                 return str(await connection.recv())
 
         assert '"welcome"' in asyncio.run(handshake())
+
+        # The viser console's port speaks TLS too, and its login sets a Secure cookie.
+        found = re.search(r"console\s+https://127\.0\.0\.1:(\d+)/\?token=", text)
+        assert found, text
+        viser_port = int(found.group(1))
+        with httpx.Client(verify=trust, timeout=10) as client:
+            login = client.get(f"https://127.0.0.1:{viser_port}/?token={OPERATOR}")
+            assert login.status_code == 303 and "Secure" in login.headers["set-cookie"]
+        with pytest.raises(httpx.HTTPError):
+            httpx.get(f"http://127.0.0.1:{viser_port}/", timeout=5)
+
+        async def viser_handshake() -> bytes:
+            url = f"wss://127.0.0.1:{viser_port}/?token={OPERATOR}"
+            protocol = Subprotocol(f"viser-v{viser.__version__}")
+            async with websockets.connect(url, ssl=trust, subprotocols=[protocol]) as viser_ws:
+                return bytes(await viser_ws.recv())
+
+        assert asyncio.run(viser_handshake())  # viser's first message, through TLS
