@@ -190,6 +190,10 @@ def run_server(
         host=settings.host,
         port=settings.http_port,
         ws_max_size=settings.max_message_bytes,
+        # No permessage-deflate: compressing every state for every viewer and inflating
+        # every client frame was a fifth of the loop's work under a flood (py-spy), and a
+        # state is a few KB on a LAN.
+        ws_per_message_deflate=False,
         log_level="warning",
         lifespan="on",
         # A slow or idle client cannot hold the console: bounded concurrency, a short
