@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import multiprocessing
 import os
 import secrets
 import socket
@@ -61,6 +62,10 @@ ECHO_SERVER = textwrap.dedent(
 )
 
 
+CONNECT_SPACING_S = 1 / 15
+"""Between two observers' connects: one token may open 20 connections a second."""
+
+
 def free_port() -> int:
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
@@ -71,6 +76,13 @@ def cpu_seconds(pid: int) -> float:
     """User + system CPU of a process so far (Linux /proc)."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def stolen_seconds() -> float:
+    """CPU time the hypervisor took from this machine's cores so far (Linux /proc/stat
+    ``steal``, all cores together): a run with much of it measured the host, not the console."""
+    fields = Path("/proc/stat").read_text().splitlines()[0].split()
+    return int(fields[8]) / os.sysconf("SC_CLK_TCK") if len(fields) > 8 else 0.0
 
 
 def start(command: list[str], env: dict[str, str] | None = None) -> subprocess.Popen[str]:
@@ -154,19 +166,49 @@ async def operate(port: int, seconds: float) -> list[float]:
     return trips
 
 
+async def watch(
+    port: int, seconds: float, observers: int, connected: Callable[[], None]
+) -> list[dict[str, Any]]:
+    """``observers`` observers, each reading for ``seconds`` (connected a little apart;
+    ``connected()`` once the last one is)."""
+    results: list[dict[str, Any]] = []
+    watching = []
+    for _ in range(observers):  # under the token's handshake limit (20 a second)
+        watching.append(asyncio.create_task(observe(port, seconds, results)))
+        await asyncio.sleep(CONNECT_SPACING_S)
+    connected()
+    await asyncio.gather(*watching)
+    return results
+
+
+def _watch_in_process(
+    port: int, seconds: float, observers: int, tokens: dict[str, str], out: Any
+) -> None:
+    TOKENS.update(tokens)  # this process imported the module afresh: the server's tokens
+    out.put(asyncio.run(watch(port, seconds, observers, lambda: out.put("connected"))))
+
+
 async def measure_console(
     port: int, seconds: float, observers: int, load: Callable[[], None] | None = None
 ) -> dict[str, Any]:
     """The operator's round trips and what the observers saw; ``load`` starts once the
-    observers watch (those the flood shares a token with were there before it)."""
-    results: list[dict[str, Any]] = []
-    watching = [asyncio.create_task(observe(port, seconds, results)) for _ in range(observers)]
+    observers watch (those the flood shares a token with were there before it). The
+    observers read in a process of their own, so their parsing does not delay the
+    operator's reading of its replies (with 100 observers it did, by milliseconds)."""
+    context = multiprocessing.get_context("spawn")
+    out = context.Queue()
+    watcher = context.Process(
+        target=_watch_in_process, args=(port, seconds, observers, TOKENS, out)
+    )
+    watcher.start()
+    assert await asyncio.to_thread(out.get, True, 60) == "connected"
     await asyncio.sleep(0.2)
     if load is not None:
         await asyncio.to_thread(load)
         await asyncio.sleep(1.0)  # the flood at full rate
-    trips = await operate(port, seconds - 0.5)
-    await asyncio.gather(*watching)
+    trips = await operate(port, seconds - 1.5 - observers * CONNECT_SPACING_S)
+    results = await asyncio.to_thread(out.get, True, seconds + 60)
+    await asyncio.to_thread(watcher.join, 10)
     return {"trips": trips, "observers": results}
 
 
@@ -238,6 +280,7 @@ def run_once(
         crowds.append(flood(port, flooders, args.flood_rate))
 
     tally = ""
+    stolen_before, run_started = stolen_seconds(), time.monotonic()
     try:
         cpu_before, wall_before = cpu_seconds(console.pid), time.monotonic()
         measured = asyncio.run(
@@ -257,6 +300,10 @@ def run_once(
         if crowd is not None:
             tally += "; deadman run: " + end_flood(crowd)
         stop(console)
+    cores = os.cpu_count() or 1
+    measured["stolen"] = (stolen_seconds() - stolen_before) / (
+        cores * (time.monotonic() - run_started)
+    )
     return measured, cpu, (stops, silences), tally
 
 
@@ -322,6 +369,12 @@ def main() -> int:
             (f"{name}: deadman trip, worst of 10", max(trip_ms), "ms", "≤ 550 of silence"),
             (f"{name}: its event seen, worst", max(stop_ms), "ms", "after the last message"),
             (f"{name}: server CPU", 100 * cpu, "% of a core", ""),
+            (
+                f"{name}: CPU stolen by the host",
+                100 * measured["stolen"],
+                "%",
+                "≈ 0 on a quiet host",
+            ),
         ]
         figures[name] = {
             "round_trip_p50_ms": p50,
@@ -332,6 +385,7 @@ def main() -> int:
             "deadman_trip_silence_ms": trip_ms,
             "deadman_event_after_last_message_ms": stop_ms,
             "server_cpu_fraction": cpu,
+            "host_steal_fraction": measured["stolen"],
             "flood": tally,
         }
         if tally:
