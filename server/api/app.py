@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import gc
 import math
 from collections.abc import AsyncIterator, Callable, Sequence
 from typing import Protocol
@@ -94,8 +95,16 @@ def create_app(
                 companion = make(runtime, app.state.door)
                 await companion.start()
                 started.append(companion)
+            # A full collection holds every thread while it runs, the deadman's watch
+            # included: 92 ms in one run of the 60 KB flood test, a STOP 602 ms after
+            # silence in CI. What the console built to start is kept for its whole life, so
+            # it is moved out of the collector's sight; full passes then scan only what
+            # came since.
+            gc.collect()
+            gc.freeze()
             yield
         finally:
+            gc.unfreeze()
             await runtime.close()
             for companion in reversed(started):
                 await companion.close()

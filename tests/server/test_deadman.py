@@ -6,6 +6,7 @@ falls silent or lets go while a step is under way gets the robot an explicit STO
 from __future__ import annotations
 
 import asyncio
+import gc
 import time
 
 from robot_bridge.types import MoveResult
@@ -175,3 +176,18 @@ def test_a_command_older_than_500_ms_when_the_robot_is_free_is_dropped() -> None
     dropped = run(main())
     assert "ms old" in str(dropped["detail"])
     assert [a.value for _, a, _ in console.driver.moves] == ["forward"]
+
+
+def test_what_the_console_built_to_start_is_out_of_the_collectors_sight_while_it_runs() -> None:
+    """A full garbage collection holds every thread, the deadman's watch included: in the 60
+    KB flood test one took 98 ms and a STOP came 602 ms after silence. While the app runs,
+    what it built to start is frozen (full passes scan only what came since: 5.5 ms in the
+    same test); when it stops, it is handed back to the collector."""
+
+    async def main() -> tuple[int, int]:
+        async with serving(make_console()):
+            during = gc.get_freeze_count()
+        return during, gc.get_freeze_count()
+
+    during, after = run(main())
+    assert during > 10_000 and after == 0
