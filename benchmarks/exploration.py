@@ -1,7 +1,7 @@
 """How the controllers explore the benchmark scenes A, B, C: the paper's evaluation protocol.
 
 Every scene × start × weighting case × repeat is one semi-autonomous run with the simulated
-operator answering the prompts (``server.deliberation.evaluation``); every controller meets
+operator answering the prompts (``server.lab.evaluation``); every controller meets
 the same seeds, so the same wheel slips. Figures per controller × scene: mean steps (σ), the
 share of runs fully explored, coverage, collisions, victims found / total, false tags and HC
 requests. Targets (issue 3), checked on the subject controller (MAXQ unless ``--subject``
@@ -39,15 +39,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import report  # noqa: E402
 
 import sim  # noqa: E402
-from server.deliberation.evaluation import (  # noqa: E402
+from server.deliberation.policy import Policy, PolicyError  # noqa: E402
+from server.lab.evaluation import (  # noqa: E402
     CONTROLLERS,
     EvaluationConfig,
     RunRecord,
     evaluate,
     select_cases,
 )
-from server.deliberation.evaluation_stats import Summary, summarize  # noqa: E402
-from server.deliberation.policy import Policy, PolicyError  # noqa: E402
+from server.lab.evaluation_stats import Summary, summarize  # noqa: E402
 from server.policy_files import read_policy, shipped_policy  # noqa: E402
 
 SHARED_SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"

@@ -31,8 +31,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from _common import report
 
-from server.deliberation.convergence import convergence_trial, settled_trial
-from server.deliberation.training import EvaluationRecord, TrainingConfig, train
+from server.lab.convergence import convergence_trial, settled_trial
+from server.lab.training import EvaluationRecord, TrainingConfig, train
 
 PAPER_MAXQ_VALUES = 4288
 WINDOW = 10

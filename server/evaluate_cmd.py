@@ -24,10 +24,10 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 if TYPE_CHECKING:
-    from server.deliberation.evaluation import EvaluationConfig, RunRecord
-    from server.deliberation.evaluation_stats import SceneSummary, Spread, Summary
     from server.deliberation.exploration import ExplorationCoefficients, ExplorationWeights
     from server.deliberation.policy import Policy
+    from server.lab.evaluation import EvaluationConfig, RunRecord
+    from server.lab.evaluation_stats import SceneSummary, Spread, Summary
     from sim.scene import Scene
 
 __all__ = ["evaluate", "load_scenes", "parse_coefficients", "parse_weights"]
@@ -303,16 +303,16 @@ def evaluate(
     ] = None,
 ) -> None:
     """Run the paper's evaluation: every scene × start × weighting case × repeats."""
-    from server.deliberation.evaluation import (
+    from server.deliberation.exploration import ExplorationCoefficients
+    from server.deliberation.policy import PolicyError
+    from server.lab.evaluation import (
         CONTROLLERS,
         EvaluationConfig,
         plan_runs,
         select_cases,
     )
-    from server.deliberation.evaluation import evaluate as run_protocol
-    from server.deliberation.evaluation_stats import summarize
-    from server.deliberation.exploration import ExplorationCoefficients
-    from server.deliberation.policy import PolicyError
+    from server.lab.evaluation import evaluate as run_protocol
+    from server.lab.evaluation_stats import summarize
     from sim import SceneFormatError
 
     out = Console(soft_wrap=True)

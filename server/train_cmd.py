@@ -24,9 +24,9 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from server.deliberation.convergence import convergence_trial, moving_average, settled_trial
 from server.deliberation.policy import Policy
-from server.deliberation.training import (
+from server.lab.convergence import convergence_trial, moving_average, settled_trial
+from server.lab.training import (
     EvaluationRecord,
     TrainingConfig,
     TrainingRun,

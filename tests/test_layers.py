@@ -1,4 +1,5 @@
-"""The house's layers hold: sim ← robot_bridge ← server.deliberation ← server ← hri_web."""
+"""The house's layers hold: sim ← robot_bridge ← server.deliberation ← server.lab ← server ←
+hri_web; the robot's mind (``server.deliberation``) does no I/O and keeps no time."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-LAYERS = ["sim", "robot_bridge", "server.deliberation", "server", "hri_web"]
+LAYERS = ["sim", "robot_bridge", "server.deliberation", "server.lab", "server", "hri_web"]
 # What each layer may import besides the standard library and the layers below it.
 THIRD_PARTY = {"sim": {"numpy", "gymnasium"}}
 
@@ -54,3 +55,34 @@ def test_the_simulator_needs_numpy_only():
             assert top in stdlib or top == "sim" or top in THIRD_PARTY["sim"], (path, name)
             if top == "gymnasium":
                 assert path.name == "env.py", f"{path} imports gymnasium; only sim/env.py may"
+
+
+# Process pools, files, sockets, threads and clocks: what the offline lab and the runtime
+# may use, and the decisions they call may not.
+NOT_IN_THE_MIND = {
+    "asyncio", "concurrent", "datetime", "multiprocessing", "os", "pathlib", "selectors",
+    "shutil", "signal", "socket", "subprocess", "tempfile", "threading", "time",
+}  # fmt: skip
+
+
+def test_the_deliberation_package_opens_nothing_and_reads_no_clock():
+    for path in sorted((ROOT / "server" / "deliberation").rglob("*.py")):
+        for name in imports(path):
+            assert name.split(".")[0] not in NOT_IN_THE_MIND, f"{path} imports {name}"
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+                assert node.func.id != "open", f"{path}:{node.lineno} opens a file"
+
+
+def test_the_lab_is_not_used_by_the_console():
+    """Episodes, training and evaluation are offline: the runtime, the API and the viser
+    console never import them (only the train and evaluate commands do)."""
+    commands = {"server.cli", "server.train_cmd", "server.evaluate_cmd"}
+    for package in ("server", "hri_web"):
+        for path in sorted((ROOT / package).rglob("*.py")):
+            module = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+            if module in commands or layer_of(module) == "server.lab":
+                continue
+            for name in imports(path):
+                assert layer_of(name) != "server.lab", f"{module} imports {name}"

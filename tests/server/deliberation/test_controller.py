@@ -19,11 +19,11 @@ from server.deliberation.decisions import (
     PromptKind,
     PromptResponse,
 )
-from server.deliberation.episode import frame_of, run_episode
-from server.deliberation.operators import SceneJudge
 from server.deliberation.rewards import NavigateOutcome, Rewards
 from server.deliberation.tracker import VictimTracker
 from server.deliberation.victims import estimate_victim
+from server.lab.episode import frame_of, run_episode
+from server.lab.operators import SceneJudge
 from sim.geometry import Heading, Pose
 from sim.scene import Scene
 from sim.scene_io import load_scene, parse_scene
@@ -275,7 +275,7 @@ POCKET = """\
 def test_the_simulated_operator_gets_moving_once_its_goal_is_faced() -> None:
     """Facing a rubble goal with rubble behind, the operator must turn to open floor and go
     (it used to turn back and forth between facing the goal and the next heading)."""
-    from server.deliberation.operators import SimulatedOperator
+    from server.lab.operators import SimulatedOperator
 
     scene = small_scene(POCKET)
     controller = frontier_controller(scene)

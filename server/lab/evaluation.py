@@ -25,14 +25,14 @@ from typing import Any, Literal, cast
 from server.deliberation.baselines.nearest_frontier import FrontierBrain
 from server.deliberation.controller import Brain, Controller
 from server.deliberation.decisions import Mode
-from server.deliberation.episode import run_episode
 from server.deliberation.exploration import (
     WEIGHTING_CASES,
     ExplorationCoefficients,
     ExplorationWeights,
 )
-from server.deliberation.operators import SceneJudge, SimulatedOperator
 from server.deliberation.policy import Policy, PolicyError
+from server.lab.episode import run_episode
+from server.lab.operators import SceneJudge, SimulatedOperator
 from sim.scene import Scene
 
 __all__ = [

@@ -30,10 +30,10 @@ import numpy as np
 from server.deliberation.baselines.flat_q import FlatQAgent, FlatQTable
 from server.deliberation.controller import Brain, Controller
 from server.deliberation.decisions import Mode
-from server.deliberation.episode import EpisodeResult, run_episode
 from server.deliberation.maxq.agent import MaxQAgent
 from server.deliberation.maxq.learner import DecaySchedule, MaxQTables
-from server.deliberation.operators import SceneJudge
+from server.lab.episode import EpisodeResult, run_episode
+from server.lab.operators import SceneJudge
 from sim.generator import generate_scene
 from sim.scene import Scene
 

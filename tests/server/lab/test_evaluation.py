@@ -14,7 +14,11 @@ from scipy import stats
 from typer.testing import CliRunner
 
 from server.deliberation.baselines.flat_q import FlatQTable
-from server.deliberation.evaluation import (
+from server.deliberation.exploration import WEIGHTING_CASES, ExplorationWeights
+from server.deliberation.maxq.learner import MaxQTables
+from server.deliberation.policy import Policy, PolicyError
+from server.evaluate_cmd import evaluate as evaluate_command
+from server.lab.evaluation import (
     CUSTOM_CASE,
     EvaluationConfig,
     RunRecord,
@@ -23,16 +27,12 @@ from server.deliberation.evaluation import (
     run_seed,
     select_cases,
 )
-from server.deliberation.evaluation_stats import (
+from server.lab.evaluation_stats import (
     anova_steps,
     paired_tests,
     spread,
     summarize,
 )
-from server.deliberation.exploration import WEIGHTING_CASES, ExplorationWeights
-from server.deliberation.maxq.learner import MaxQTables
-from server.deliberation.policy import Policy, PolicyError
-from server.evaluate_cmd import evaluate as evaluate_command
 from server.policy_files import write_policy
 from sim import generate_scene, parse_scene
 

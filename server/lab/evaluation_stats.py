@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from server.deliberation.evaluation import RunRecord
+from server.lab.evaluation import RunRecord
 
 __all__ = [
     "REFERENCE_CASE",

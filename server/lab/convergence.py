@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from server.deliberation.training import EvaluationRecord
+    from server.lab.training import EvaluationRecord
 
 __all__ = [
     "Settling",

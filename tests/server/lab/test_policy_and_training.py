@@ -13,10 +13,10 @@ from typer.testing import CliRunner
 from server.cli import app
 from server.deliberation.baselines.flat_q import FlatQTable
 from server.deliberation.controller import Controller
-from server.deliberation.convergence import convergence_trial, moving_average, settled_trial
 from server.deliberation.maxq.learner import MaxQTables
 from server.deliberation.policy import Policy, PolicyError
-from server.deliberation.training import (
+from server.lab.convergence import convergence_trial, moving_average, settled_trial
+from server.lab.training import (
     EvaluationRecord,
     TrainingConfig,
     eval_scene_seed,

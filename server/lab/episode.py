@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from robot_bridge.types import Action, MoveResult, SensorFrame
 from server.deliberation.controller import Controller
 from server.deliberation.decisions import ActionDecision, ExitScene, Prompt, Tag
-from server.deliberation.operators import SimulatedOperator
+from server.lab.operators import SimulatedOperator
 from sim.coverage import measure_coverage
 from sim.scene import Scene
 from sim.sensors.suite import Sensors
