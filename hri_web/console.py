@@ -34,13 +34,8 @@ from hri_web.gate import GateLimits, ViserGate, tls_context, viser_behind_gate
 from hri_web.mirror import ConsoleMirror
 from hri_web.session import ConsoleSession
 from server.api.gate import FrontDoor
-from server.events import (
-    Event,
-    PromptOpened,
-    SessionStarted,
-    Subscription,
-    SubscriptionOverflowError,
-)
+from server.bus import Subscription, SubscriptionOverflowError
+from server.events import Event, PromptOpened, SessionStarted
 from server.runtime import Runtime
 
 __all__ = ["ConsoleRates", "ViserConsole"]

@@ -38,6 +38,7 @@ from robot_bridge.errors import BridgeError, LinkLostError, NotConnectedError
 from robot_bridge.serial import messages as serial_messages
 from robot_bridge.sim_driver import SimDriver
 from robot_bridge.types import Action, LinkEvent, LinkState, MoveResult, SensorFrame
+from server.bus import EventBus, Subscription
 from server.control import Client, ControlAuthority, Deadman, EStopLatch, Role
 from server.deadman_watch import DeadmanWatch
 from server.deliberation.belief import BeliefMap
@@ -63,7 +64,6 @@ from server.events import (
     EStopChanged,
     Event,
     EventBody,
-    EventBus,
     FaultAcknowledged,
     FrameSensed,
     LinkProblem,
@@ -78,7 +78,6 @@ from server.events import (
     SessionEnded,
     SessionStarted,
     StateSnapshot,
-    Subscription,
     VictimTagged,
     VideoCaptured,
     WeightsChanged,

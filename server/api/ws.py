@@ -43,11 +43,12 @@ from server.api.protocol import (
     prompt_message,
     state_message,
 )
+from server.bus import SubscriptionOverflowError
 from server.control import Client, Role
 from server.deliberation.decisions import Mode, PromptResponse
 from server.deliberation.exploration import ExplorationWeights
 from server.errors import ConsoleError
-from server.events import CommandDropped, Event, SubscriptionOverflowError
+from server.events import CommandDropped, Event
 from server.runtime import Runtime
 from server.settings import Settings
 

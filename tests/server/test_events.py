@@ -7,13 +7,8 @@ import asyncio
 
 import pytest
 
-from server.events import (
-    EventBus,
-    MapChanged,
-    ModeChanged,
-    StateSnapshot,
-    SubscriptionOverflowError,
-)
+from server.bus import EventBus, SubscriptionOverflowError
+from server.events import MapChanged, ModeChanged, StateSnapshot
 from tests.server.console_helpers import make_console, run
 
 
