@@ -128,7 +128,7 @@ def viser_behind_gate(secret: str, **options: Any) -> viser.ViserServer:
                 return _response(
                     http.HTTPStatus.FORBIDDEN,
                     b"this port is the console's own; open the console's public port",
-                    {"Content-Type": "text/plain; charset=utf-8", "Connection": "close"},
+                    {"Content-Type": "text/plain; charset=utf-8"},
                 )
             return process_request(connection, request) if process_request else None
 
@@ -289,7 +289,7 @@ class ViserGate:
         return _response(
             status,
             detail.encode(),
-            {"Content-Type": "text/plain; charset=utf-8", "Connection": "close", **(headers or {})},
+            {"Content-Type": "text/plain; charset=utf-8", **(headers or {})},
         )
 
     def _held_back(self, error: TooManyAttemptsError) -> Response:
@@ -474,7 +474,9 @@ class ViserGate:
 
 
 def _response(status: http.HTTPStatus, body: bytes, headers: dict[str, str]) -> Response:
-    headers = {**headers, "Content-Length": str(len(body))}
+    # The gate's server answers one request a connection and closes it (it is a WebSocket
+    # server): it says so, or a client that reuses the connection finds it closed.
+    headers = {**headers, "Content-Length": str(len(body)), "Connection": "close"}
     return Response(status.value, status.phrase, Headers(headers), body)
 
 
