@@ -8,9 +8,6 @@ from __future__ import annotations
 
 import asyncio
 import os
-import socket
-import subprocess
-import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -27,20 +24,20 @@ from hri_web import ViserConsole, console_url, pages
 from server.api.app import create_app
 from server.api.gate import FrontDoor
 from server.runtime import Runtime
-from tests.server.console_helpers import EXPERIMENTER, TOKENS, Console, read_until_ready, settings
+from tests.server.console_helpers import (
+    EXPERIMENTER,
+    ROOT,
+    TOKENS,
+    Console,
+    free_port,
+    serve_process,
+    settings,
+)
 
-ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test-artifacts"
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking"]
 OPERATOR, OBSERVER = TOKENS["operator_token"], TOKENS["observer_token"]
-
-
-def free_port() -> int:
-    """A TCP port nobody listens on now."""
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
 
 
 @dataclass
@@ -130,31 +127,16 @@ def served() -> Iterator[Served]:
     """``hri-console serve`` in teleop on scene A, a move taking 0.2 s."""
     http_port, viser_port = free_port(), free_port()
     env = {**os.environ, **{f"HRI_{k.upper()}": v for k, v in TOKENS.items()}}
-    process = subprocess.Popen(
-        [
-            *(sys.executable, "-m", "server.cli", "serve", "--http-port", str(http_port)),
-            *("--viser-port", str(viser_port), "--scene", "A", "--speed", "5"),
-            *("--mode", "teleop", "--brain", "frontier"),
-        ],
-        cwd=ROOT,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    assert process.stdout is not None
-    printed = read_until_ready(process)
-    # A token from the environment is never printed: the URL names its variable.
-    assert console_url("127.0.0.1", viser_port, "$HRI_OPERATOR_TOKEN") in printed, printed
-    assert OPERATOR not in printed
-    drain = threading.Thread(target=process.stdout.read, daemon=True)
-    drain.start()
-    try:
+    args = [
+        *("--http-port", str(http_port), "--viser-port", str(viser_port)),
+        *("--scene", "A", "--speed", "5", "--mode", "teleop", "--brain", "frontier"),
+    ]
+    with serve_process(args, env, timeout=30, drain=True) as serving_:
+        # A token from the environment is never printed: the URL names its variable.
+        printed = serving_.printed
+        assert console_url("127.0.0.1", viser_port, "$HRI_OPERATOR_TOKEN") in printed, printed
+        assert OPERATOR not in printed
         yield Served(http_port, viser_port)
-    finally:
-        process.terminate()
-        process.wait(20)
-        process.stdout.close()
 
 
 @pytest.fixture

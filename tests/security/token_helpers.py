@@ -6,11 +6,8 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import os
-import socket
-import subprocess
 import sys
 from collections.abc import AsyncIterator, Iterator
-from pathlib import Path
 from typing import Any
 
 import uvicorn
@@ -20,9 +17,15 @@ from hri_web import pages
 from server.api.app import create_app
 from server.api.gate import AuthLimiter
 from server.deliberation.decisions import Mode
-from tests.server.console_helpers import make_console, read_until_ready, settings
+from tests.server.console_helpers import (
+    ROOT,
+    free_port,
+    make_console,
+    serve_process,
+    settings,
+)
 
-ROOT = Path(__file__).resolve().parents[2]
+__all__ = ["ROOT", "FakeClock", "console_app", "free_port", "serve_command", "serve_env", "served"]
 
 
 class FakeClock:
@@ -66,13 +69,6 @@ async def serving_app(app: FastAPI, **options: Any) -> AsyncIterator[int]:
         await asyncio.wait_for(task, 10)
 
 
-def free_port() -> int:
-    """A TCP port nobody listens on now."""
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
-
-
 def serve_env(**variables: str) -> dict[str, str]:
     """This process's environment without any HRI_ variable, plus ``variables``."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("HRI_")}
@@ -91,21 +87,8 @@ def serve_command(*args: str) -> list[str]:
 
 @contextlib.contextmanager
 def served(command: list[str], env: dict[str, str]) -> Iterator[tuple[str, int]]:
-    """Run ``command`` until it prints ``ready``; yields its output so far and its port."""
-    process = subprocess.Popen(
-        command,
-        cwd=ROOT,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    assert process.stdout is not None
-    try:
-        text = read_until_ready(process, 60)
-        yield text, int(command[command.index("--http-port") + 1])
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait(10)
-        process.stdout.close()
+    """Run ``serve_command``'s command until it prints ``ready``; yields its output so far
+    and its port."""
+    assert command[:4] == [sys.executable, "-m", "server.cli", "serve"], command
+    with serve_process(command[4:], env) as serving_:
+        yield serving_.printed, serving_.http_port

@@ -6,11 +6,15 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import socket
 import subprocess
+import sys
+import threading
 import time
 from collections import deque
-from collections.abc import AsyncIterator, Callable, Iterable
+from collections.abc import AsyncIterator, Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import uvicorn
@@ -409,6 +413,60 @@ async def drive_a_little(ws: WsClient) -> float:
         await asyncio.sleep(0.05)
     await ws.send({"type": "teleop", "action": "rotate_right"})
     return time.monotonic()
+
+
+ROOT = Path(__file__).resolve().parents[2]
+"""The project's root: where ``hri-console serve`` subprocesses run."""
+
+
+def free_port() -> int:
+    """A TCP port nobody listens on now."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+@dataclass
+class ServeProcess:
+    """``hri-console serve`` running in a process of its own."""
+
+    process: subprocess.Popen[str]
+    printed: str
+    """What it printed up to its ``ready`` line."""
+    http_port: int
+
+
+@contextlib.contextmanager
+def serve_process(
+    args: Sequence[str], env: Mapping[str, str], *, timeout: float = 60.0, drain: bool = False
+) -> Iterator[ServeProcess]:
+    """``hri-console serve ARGS`` (which name ``--http-port``) until it prints ``ready``;
+    with ``drain`` its later output is read away so it never blocks on a full pipe. On
+    leaving, it is terminated (killed if it does not end) unless it has ended already."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "server.cli", "serve", *args],
+        cwd=ROOT,
+        env=dict(env),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    assert process.stdout is not None
+    try:
+        printed = read_until_ready(process, timeout)
+        if drain:
+            threading.Thread(target=process.stdout.read, daemon=True).start()
+        port = int(args[list(args).index("--http-port") + 1])
+        yield ServeProcess(process, printed, port)
+    finally:
+        if process.poll() is None:
+            process.terminate()
+            try:
+                process.wait(20)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait(10)
+        process.stdout.close()
 
 
 def read_until_ready(process: subprocess.Popen[str], timeout: float = 30.0) -> str:

@@ -7,57 +7,39 @@ from __future__ import annotations
 import asyncio
 import os
 import signal
-import socket
 import subprocess
-import sys
 import time
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
 
-from tests.server.console_helpers import EXPERIMENTER, TOKENS, WsClient, client, read_until_ready
-
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
+from tests.server.console_helpers import (
+    EXPERIMENTER,
+    TOKENS,
+    WsClient,
+    client,
+    free_port,
+    serve_process,
+)
 
 
 @pytest.fixture
 def served() -> Iterator[tuple[int, subprocess.Popen[str]]]:
-    port, viser = _free_port(), _free_port()
+    port, viser = free_port(), free_port()
     env = {**os.environ, **{f"HRI_{k.upper()}": v for k, v in TOKENS.items()}}
-    process = subprocess.Popen(
-        [
-            *(sys.executable, "-m", "server.cli", "serve", "--http-port", str(port)),
-            *("--viser-port", str(viser), "--scene", "A", "--speed", "max"),
-            *("--mode", "teleop", "--brain", "maxq"),
-        ],
-        cwd=ROOT,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    assert process.stdout is not None
-    text = read_until_ready(process)
-    # Tokens from the environment are never printed; their URLs name the variable.
-    assert f"ws://127.0.0.1:{port}/ws/operator?token=$HRI_OPERATOR_TOKEN" in text
-    assert TOKENS["operator_token"] not in text
-    assert f"http://127.0.0.1:{port}/docs" in text
-    try:
-        yield port, process
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait(10)
-        process.stdout.close()
+    args = [
+        *("--http-port", str(port), "--viser-port", str(viser)),
+        *("--scene", "A", "--speed", "max", "--mode", "teleop", "--brain", "maxq"),
+    ]
+    with serve_process(args, env, timeout=30) as serving_:
+        text = serving_.printed
+        # Tokens from the environment are never printed; their URLs name the variable.
+        assert f"ws://127.0.0.1:{port}/ws/operator?token=$HRI_OPERATOR_TOKEN" in text
+        assert TOKENS["operator_token"] not in text
+        assert f"http://127.0.0.1:{port}/docs" in text
+        yield port, serving_.process
 
 
 async def _drive_until_free(ws: WsClient) -> None:
