@@ -12,6 +12,7 @@ import numpy as np
 
 from robot_bridge.errors import NotConnectedError, RobotBusyError, RobotEStoppedError
 from robot_bridge.serial.emulator import odometry_of
+from robot_bridge.sim_moves import step
 from robot_bridge.types import (
     Action,
     LinkHealth,
@@ -25,22 +26,9 @@ from robot_bridge.types import (
 from sim.geometry import Pose
 from sim.scene import CellKind, Scene
 from sim.sensors import Sensors
-from sim.world import Move, Outcome, World
+from sim.world import World
 
 __all__ = ["SimDriver"]
-
-_OUTCOMES = {
-    Outcome.DONE: MoveResult.DONE,
-    Outcome.COLLIDED: MoveResult.COLLIDED,
-    Outcome.STUCK: MoveResult.STUCK,
-    Outcome.FELL: MoveResult.FELL,
-}
-_MOVES = {
-    Action.FORWARD: Move.FORWARD,
-    Action.BACKWARD: Move.BACKWARD,
-    Action.ROTATE_LEFT: Move.ROTATE_LEFT,
-    Action.ROTATE_RIGHT: Move.ROTATE_RIGHT,
-}
 
 
 class SimDriver:
@@ -153,7 +141,7 @@ class SimDriver:
             if self._halted:  # halted from another thread as the move ended: it stood
                 return MoveResult.STOPPED
             self._moves += 1
-            return _OUTCOMES[self.world.step(_MOVES[action]).outcome]
+            return step(self.world, action)
         finally:
             self._moving = False
             self._motion = None

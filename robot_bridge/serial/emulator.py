@@ -30,25 +30,13 @@ import numpy as np
 from robot_bridge.errors import BridgeError, PayloadError
 from robot_bridge.serial import messages as m
 from robot_bridge.serial.framing import Packet, StreamDecoder, encode_packet
+from robot_bridge.sim_moves import step
 from robot_bridge.types import Action, MoveResult
 from sim.geometry import Pose
 from sim.scene import CellKind
-from sim.world import Move, Outcome, World
+from sim.world import World
 
 __all__ = ["EmulatorConfig", "RobotEmulator", "SensorSource", "odometry_of"]
-
-_OUTCOMES = {
-    Outcome.DONE: MoveResult.DONE,
-    Outcome.COLLIDED: MoveResult.COLLIDED,
-    Outcome.STUCK: MoveResult.STUCK,
-    Outcome.FELL: MoveResult.FELL,
-}
-_MOVES = {
-    Action.FORWARD: Move.FORWARD,
-    Action.BACKWARD: Move.BACKWARD,
-    Action.ROTATE_LEFT: Move.ROTATE_LEFT,
-    Action.ROTATE_RIGHT: Move.ROTATE_RIGHT,
-}
 
 
 class SensorSource(Protocol):
@@ -342,7 +330,7 @@ class RobotEmulator:
         cmd_id, action, _ = self._move
         self._move = None
         if result is None:
-            result = _OUTCOMES[self.world.step(_MOVES[action]).outcome]
+            result = step(self.world, action)
         self._send(m.MoveDone(cmd_id, result))
 
     def _tick(self, now: float) -> None:

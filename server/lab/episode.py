@@ -9,29 +9,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from robot_bridge.types import Action, MoveResult, SensorFrame
+from robot_bridge.sim_moves import step
+from robot_bridge.types import MoveResult, SensorFrame
 from server.deliberation.controller import Controller
 from server.deliberation.decisions import ActionDecision, ExitScene, Prompt, Tag
 from server.lab.operators import SimulatedOperator
 from sim.coverage import measure_coverage
 from sim.scene import Scene
 from sim.sensors.suite import Sensors
-from sim.world import Move, Outcome, World
+from sim.world import World
 
 __all__ = ["EpisodeResult", "frame_of", "run_episode"]
-
-_MOVE_OF = {
-    Action.FORWARD: Move.FORWARD,
-    Action.BACKWARD: Move.BACKWARD,
-    Action.ROTATE_LEFT: Move.ROTATE_LEFT,
-    Action.ROTATE_RIGHT: Move.ROTATE_RIGHT,
-}
-_RESULT_OF = {
-    Outcome.DONE: MoveResult.DONE,
-    Outcome.COLLIDED: MoveResult.COLLIDED,
-    Outcome.STUCK: MoveResult.STUCK,
-    Outcome.FELL: MoveResult.FELL,
-}
 
 
 @dataclass(slots=True)
@@ -113,7 +101,7 @@ def run_episode(
             if goal is None:
                 goal = controller.goal()
             action = operator.drive(controller.belief, controller.pose, goal)
-            result = _RESULT_OF[world.step(_MOVE_OF[action]).outcome]
+            result = step(world, action)
             controller.learn_from_operator(action, result)
             controller.observe(frame_of(sensors, world, clock, points=points))
             continue
@@ -125,9 +113,9 @@ def run_episode(
             decision = controller.pending_prompt
         if isinstance(decision, ActionDecision):
             idle = 0
-            outcome = world.step(_MOVE_OF[decision.action]).outcome
-            controller.feedback(decision.action, _RESULT_OF[outcome])
-            if outcome is not Outcome.FELL:
+            result = step(world, decision.action)
+            controller.feedback(decision.action, result)
+            if result is not MoveResult.FELL:
                 controller.observe(frame_of(sensors, world, clock, points=points))
         elif isinstance(decision, Prompt):
             assert controller.pose is not None
