@@ -31,10 +31,12 @@ REWARDS = {
     "visited_cell": -1.0,
     "collision": -20.0,
     "turn": -1.0,
-    "stuck": -1.0,
+    "stuck": -2.0,
     "fell": -100.0,
 }
-"""Reward per event; the first three are the paper's (Table I), the rest ours."""
+"""Reward per event; the first three are the paper's (Table I), the rest ours. Collision,
+stuck and fell are the learners' own (``server.deliberation.rewards.Rewards``; a test keeps
+them equal); ``turn`` is this environment's, which has no plan to turn towards."""
 
 _ACTIONS = (Move.FORWARD, Move.BACKWARD, Move.ROTATE_LEFT, Move.ROTATE_RIGHT)
 

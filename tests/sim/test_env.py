@@ -77,3 +77,16 @@ def test_bad_action_is_refused():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="not one of 0, 1, 2, 3"):
         env.step(7)
+
+
+def test_the_environment_rewards_what_the_learners_reward() -> None:
+    """The Gymnasium environment and the console's learners agree where they reward the
+    same event (they once disagreed on a slip: −1 here, −2 there)."""
+    from server.deliberation.rewards import Rewards
+
+    learners = Rewards()
+    assert REWARDS["collision"] == learners.collision
+    assert REWARDS["stuck"] == learners.stuck
+    assert REWARDS["fell"] == learners.fell
+    assert REWARDS["new_cell"] == learners.move_new_desired
+    assert REWARDS["visited_cell"] == learners.move_visited
