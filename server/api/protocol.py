@@ -12,7 +12,7 @@ import dataclasses
 import enum
 import re
 from collections import OrderedDict
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
 import numpy as np
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter
@@ -207,21 +207,11 @@ ClientMessage = Annotated[
     Field(discriminator="type"),
 ]
 CLIENT_MESSAGE: TypeAdapter[Any] = TypeAdapter(ClientMessage)
-CLIENT_TYPES = (
-    "hello",
-    "teleop",
-    "tag",
-    "take_control",
-    "release_control",
-    "prompt_response",
-    "set_mode",
-    "set_weights",
-    "estop",
-    "reset_estop",
-    "ack_fault",
-    "confirm_reconnect",
-    "ping",
+CLIENT_TYPES: tuple[str, ...] = tuple(
+    get_args(model.model_fields["type"].annotation)[0]
+    for model in get_args(get_args(ClientMessage)[0])
 )
+"""Every client message's ``type``, in the order of ``ClientMessage`` (taken from it)."""
 
 
 # -- server → client ------------------------------------------------------------------------

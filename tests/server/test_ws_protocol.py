@@ -497,3 +497,31 @@ def test_a_state_is_encoded_once_for_all_viewers_and_once_for_the_holder() -> No
     # Another event of the same number (a restarted bus) is encoded afresh.
     texts.text(Event(7, 2.0, snapshot), width=7, height=5, client_label="bob")
     assert texts.encoded == 3
+
+
+def test_the_wire_literals_are_the_enums_values() -> None:
+    """The protocol's closed sets of strings are the values of the enums the server uses, so
+    a new action, mode, answer, fault, role, heading or prompt kind cannot be missed on the
+    wire (issue 12: derive them; until then this keeps them equal)."""
+    from typing import Any, get_args
+
+    from robot_bridge.serial.messages import FaultCode
+    from robot_bridge.types import Action
+    from server.api import protocol
+    from server.control import Role
+    from server.deliberation.decisions import Mode, PromptKind, PromptResponse
+    from sim.geometry import Heading
+
+    def literal(annotation: Any) -> list[str]:
+        values = get_args(annotation)
+        return list(values) if values and isinstance(values[0], str) else literal(values[0])
+
+    assert literal(protocol.TeleopAction) == [a.value for a in Action]
+    assert literal(protocol.ModeName) == [m.value for m in Mode]
+    assert literal(protocol.Answer) == [r.value for r in PromptResponse]
+    assert literal(protocol.FaultName) == [f.name for f in FaultCode]
+    assert literal(protocol.Welcome.model_fields["role"].annotation) == [r.value for r in Role]
+    kinds = protocol.PromptMessage.model_fields["kind"].annotation
+    assert literal(kinds) == [k.value for k in PromptKind]
+    headings = protocol.PoseModel.model_fields["heading"].annotation
+    assert literal(headings) == [h.name for h in Heading]
