@@ -17,7 +17,7 @@ from urllib.parse import parse_qs, urlsplit
 
 import viser
 
-from hri_web.gate import CLIENT_ADDRESS_HEADER
+from hri_web.upstream import CLIENT_ADDRESS_HEADER
 from server.api.gate import FrontDoor
 from server.control import Role
 from server.errors import AuthError, TooManyAttemptsError

@@ -30,9 +30,10 @@ from urllib.parse import urlsplit
 import viser
 
 from hri_web.commands import CommandPort
-from hri_web.gate import GateLimits, ViserGate, tls_context, viser_behind_gate
+from hri_web.gate import GateLimits, ViserGate, tls_context
 from hri_web.mirror import ConsoleMirror
 from hri_web.session import ConsoleSession
+from hri_web.upstream import viser_behind_gate
 from server.api.gate import FrontDoor
 from server.bus import Subscription, SubscriptionOverflowError
 from server.events import Event, PromptOpened, SessionStarted

@@ -31,7 +31,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import gzip
-import hmac
 import http
 import logging
 import math
@@ -43,7 +42,6 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 from urllib.parse import parse_qsl, urlencode, urlsplit
 
 import viser
@@ -54,96 +52,17 @@ from websockets.datastructures import Headers
 from websockets.http11 import Request, Response
 from websockets.typing import Subprotocol
 
+from hri_web.keepalive import KEEPALIVE_PATH
+from hri_web.upstream import CLIENT_ADDRESS_HEADER, GATE_HEADER
 from server.api.gate import FrontDoor, cookie_header, cookie_token, host_refusal
 from server.errors import AuthError, TooManyAttemptsError
 from server.settings import Settings, is_loopback
 
-__all__ = [
-    "CLIENT_ADDRESS_HEADER",
-    "GATE_HEADER",
-    "KEEPALIVE_JS",
-    "KEEPALIVE_PATH",
-    "GateLimits",
-    "ViserGate",
-    "tls_context",
-    "viser_behind_gate",
-]
+__all__ = ["GateLimits", "ViserGate", "tls_context"]
 
 log = logging.getLogger(__name__)
 
-KEEPALIVE_PATH = "/hri-keepalive"
-
-KEEPALIVE_JS = """(() => {
-  const url = (location.protocol === "https:" ? "wss://" : "ws://") + location.host +
-    "%(path)s?nonce=" + encodeURIComponent(%(nonce)s);
-  const code = `const url = ${JSON.stringify(url)}, every = %(every_ms)d;
-    let socket = null;
-    const open = () => {
-      socket = new WebSocket(url);
-      socket.onclose = () => setTimeout(open, every);
-    };
-    open();
-    setInterval(() => { if (socket && socket.readyState === 1) socket.send("alive"); }, every);`;
-  const script = URL.createObjectURL(new Blob([code], { type: "text/javascript" }));
-  window.__hriKeepalive = new Worker(script);
-})();"""
-"""Run in an admitted tab's page (viser's ``RunJavascriptMessage``): a keep-alive from a
-worker of the page, so it stops when the tab's process is frozen, suspended or gone (and the
-page's rendering, which can hold its main thread for seconds without a GPU, does not delay
-it). A main thread hung in a loop while its process runs is not caught: viser's own
-connection lives in a worker too. ``%`` placeholders: ``nonce`` (a JSON string),
-``every_ms``, ``path``."""
-
 CLOSE_FLOOD = 1008
-
-CLIENT_ADDRESS_HEADER = "X-HRI-Client-Address"
-"""The header on the gate's connection to viser that names the browser's address (viser
-sees only the gate's), so the token prompt counts wrong tokens against the right one."""
-
-
-GATE_HEADER = "X-HRI-Gate"
-"""The header with which the gate names itself to viser: viser's loopback port refuses every
-request without it (a page in the operator's browser can open a WebSocket to any local
-port, but cannot add a header to it)."""
-
-_VISER_START = threading.Lock()
-
-
-def viser_behind_gate(secret: str, **options: Any) -> viser.ViserServer:
-    """A ``viser.ViserServer`` on a loopback port (``options`` as viser takes them) that
-    answers only requests carrying ``GATE_HEADER: secret``: 403 for anything else, page or
-    handshake, before a frame is read; and that prints no banner (its port is not one to
-    open). viser offers neither, so its server is started with ``websockets``' ``serve``
-    wrapped (viser calls it by module attribute while it starts; the gate imported its own
-    reference, and the lock keeps two starts apart)."""
-    import rich
-    import websockets.asyncio.server as ws_server
-
-    original = ws_server.serve
-
-    def serve(handler: Any, *args: Any, process_request: Any = None, **kwargs: Any) -> Any:
-        def check(connection: ServerConnection, request: Request) -> Response | None:
-            presented = request.headers.get(GATE_HEADER, "")
-            if not hmac.compare_digest(presented.encode(), secret.encode()):
-                return _response(
-                    http.HTTPStatus.FORBIDDEN,
-                    b"this port is the console's own; open the console's public port",
-                    {"Content-Type": "text/plain; charset=utf-8"},
-                )
-            return process_request(connection, request) if process_request else None
-
-        return original(handler, *args, process_request=check, **kwargs)
-
-    with _VISER_START:
-        console = rich.get_console()
-        quiet = console.quiet
-        ws_server.serve = serve  # type: ignore[misc,assignment]
-        console.quiet = True
-        try:
-            return viser.ViserServer(host="127.0.0.1", **options)
-        finally:
-            ws_server.serve = original  # type: ignore[misc]
-            console.quiet = quiet
 
 
 def tls_context(settings: Settings) -> ssl.SSLContext | None:

@@ -23,7 +23,7 @@ import viser
 from viser._messages import RunJavascriptMessage
 
 from hri_web.access import TokenGate, address_of_connection, token_of_connection
-from hri_web.gate import KEEPALIVE_JS, KEEPALIVE_PATH
+from hri_web.keepalive import KEEPALIVE_JS, KEEPALIVE_PATH
 from hri_web.mirror import Changes
 from hri_web.panels.control import ControlPanel
 from hri_web.panels.map import MapView, legend_html

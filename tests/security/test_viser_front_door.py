@@ -19,7 +19,7 @@ from playwright.sync_api import Page, expect
 from websockets.exceptions import InvalidStatus
 from websockets.typing import Subprotocol
 
-from hri_web.gate import GATE_HEADER, viser_behind_gate
+from hri_web.upstream import GATE_HEADER, viser_behind_gate
 from server.api.gate import TOKEN_COOKIE
 from tests.hri_web.conftest import OPERATOR, Served
 from tests.hri_web.test_console import LOAD_MS, button
