@@ -80,7 +80,6 @@ class ViserConsole:
         settings = door.settings
         self.runtime = runtime
         self.door = door
-        self.tokens = door.tokens
         self.host = settings.host
         self.requested_port = settings.viser_port if port is None else port
         self.rates = rates or ConsoleRates()

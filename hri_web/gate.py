@@ -54,7 +54,13 @@ from websockets.typing import Subprotocol
 
 from hri_web.keepalive import KEEPALIVE_PATH
 from hri_web.upstream import CLIENT_ADDRESS_HEADER, GATE_HEADER
-from server.api.gate import FrontDoor, cookie_header, cookie_token, host_refusal
+from server.api.gate import (
+    FrontDoor,
+    cookie_header,
+    cookie_token,
+    host_refusal,
+    url_without_token,
+)
 from server.errors import AuthError, TooManyAttemptsError
 from server.settings import Settings, is_loopback
 
@@ -260,10 +266,8 @@ class ViserGate:
             return _response(
                 http.HTTPStatus.NOT_FOUND, b"not found", {"Content-Type": "text/plain"}
             )
-        query = parse_qsl(parts.query, keep_blank_values=True)
-        token = next((value for key, value in query if key == "token"), None)
-        cookie = cookie_token(request.headers.get("Cookie"))
-        presented = token or cookie
+        token = _query_token(request.path)
+        presented = token or cookie_token(request.headers.get("Cookie"))
         headers: dict[str, str] = {}
         if presented:
             try:
@@ -271,12 +275,12 @@ class ViserGate:
             except TooManyAttemptsError as error:
                 return self._held_back(error)
             except AuthError:
-                if cookie:  # a stale cookie (another run's token) is dropped
+                if token is None:  # a stale cookie (another run's token) is dropped
                     headers["Set-Cookie"] = cookie_header(None, secure=secure)
             else:
                 if token:  # into the cookie, out of the address bar
-                    rest = [(key, value) for key, value in query if key != "token"]
-                    location = parts.path + (f"?{urlencode(rest)}" if rest else "")
+                    query = parse_qsl(parts.query, keep_blank_values=True)
+                    location = url_without_token(parts.path, query)
                     cookie_value = cookie_header(token, secure=secure)
                     return _response(
                         http.HTTPStatus.SEE_OTHER,

@@ -108,7 +108,7 @@ class ConsoleSession:
         self._scene_at = 0.0
         self._place: tuple[float, float, float] | None = None
         token = token_of_connection(console.server, client)
-        role = console.tokens.role_of(token) if token else None
+        role = console.door.tokens.role_of(token) if token else None
         self.gate: TokenGate | None = None
         if role is not None:
             self.admit(Role(role))

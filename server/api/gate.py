@@ -20,7 +20,7 @@ import math
 import threading
 import time
 from collections import deque
-from collections.abc import Awaitable, Callable, MutableMapping
+from collections.abc import Awaitable, Callable, Iterable, MutableMapping
 from dataclasses import dataclass
 from http.cookies import CookieError, SimpleCookie
 from typing import Any
@@ -50,6 +50,7 @@ __all__ = [
     "origin_allowed",
     "page_visitor",
     "refuse_handshake",
+    "url_without_token",
 ]
 
 log = logging.getLogger(__name__)
@@ -225,23 +226,24 @@ def login_redirect(request: Request, token: str) -> Response:
     """To the same page without ``?token=``, the token now in an ``HttpOnly``,
     ``SameSite=Strict`` cookie (``Secure`` over HTTPS, a reverse proxy's included), so it
     leaves the address bar, the history and the ``Referer`` of every link."""
-    rest = [(key, value) for key, value in request.query_params.multi_items() if key != "token"]
-    url = request.url.path + (f"?{urlencode(rest)}" if rest else "")
+    url = url_without_token(request.url.path, request.query_params.multi_items())
     response = RedirectResponse(url, status_code=303, headers={"Cache-Control": "no-store"})
-    response.set_cookie(
-        TOKEN_COOKIE,
-        token,
-        httponly=True,
-        samesite="strict",
-        secure=request.url.scheme == "https",
-        path="/",
+    response.headers.append(
+        "set-cookie", cookie_header(token, secure=request.url.scheme == "https")
     )
     return response
 
 
+def url_without_token(path: str, query: Iterable[tuple[str, str]]) -> str:
+    """``path`` with ``query`` but its ``token``: where a login redirects to."""
+    rest = [(key, value) for key, value in query if key != "token"]
+    return path + (f"?{urlencode(rest)}" if rest else "")
+
+
 def cookie_header(token: str | None, *, secure: bool) -> str:
-    """A ``Set-Cookie`` value for a port that is not FastAPI's (the viser gate): the token's
-    cookie as ``login_redirect`` sets it, or (``None``) the cookie dropped."""
+    """The ``Set-Cookie`` value of the token's cookie (``HttpOnly``, ``SameSite=Strict``,
+    ``Path=/``, ``Secure`` if asked), or (``None``) of the cookie dropped; both ports set
+    it with this."""
     jar: SimpleCookie = SimpleCookie()
     jar[TOKEN_COOKIE] = token or ""
     morsel = jar[TOKEN_COOKIE]
@@ -270,7 +272,7 @@ def cookie_token(cookie_header_value: str | None) -> str | None:
 
 def forget_token(response: Response) -> None:
     """Drop a cookie whose token is not (or no longer) one of the console's."""
-    response.delete_cookie(TOKEN_COOKIE, path="/", httponly=True, samesite="strict")
+    response.headers.append("set-cookie", cookie_header(None, secure=False))
 
 
 # -- Host -----------------------------------------------------------------------------------
