@@ -8,8 +8,9 @@ requests. Targets (issue 3), checked on the subject controller (MAXQ unless ``--
 says otherwise): every run fully explored, no collision, every victim found, no false tag,
 mean steps ≤ 900 on each scene, and the subject's mean steps over all runs no more than
 nearest-frontier's over the same runs. Baselines measured in the same run: nearest frontier,
-and flat Q when the policy holds it. Scenes from ``../shared/scenes`` beside the repository,
-else the package's copies; the policy from ``--policy``, else the shipped one.
+and flat Q when the policy holds it. Scenes A, B, C as the package ships them (``sim/scenes``,
+kept equal to the team's copies by ``tests/sim/test_shared_scenes.py``); the policy from
+``--policy``, else the shipped one.
 
 The paper's protocol has 6 repeats; 1 by default here keeps the run to a few minutes.
 
@@ -50,15 +51,12 @@ from server.lab.evaluation import (  # noqa: E402
 from server.lab.evaluation_stats import Summary, summarize  # noqa: E402
 from server.policy_files import read_policy, shipped_policy  # noqa: E402
 
-SHARED_SCENES = Path(__file__).resolve().parents[2] / "shared" / "scenes"
 SCENES = ("A", "B", "C")
 STEPS_TARGET = 900.0
 
 
 def load_benchmark_scenes() -> tuple[list[sim.Scene], str]:
-    """Scenes A, B, C: the team's shared copies if present, else the package's."""
-    if all((SHARED_SCENES / f"{name}.txt").is_file() for name in SCENES):
-        return [sim.load_scene(SHARED_SCENES / f"{n}.txt") for n in SCENES], str(SHARED_SCENES)
+    """Scenes A, B, C as the package ships them, and where they came from."""
     return [sim.resolve_scene(n) for n in SCENES], "the package's scenes"
 
 
