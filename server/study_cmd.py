@@ -137,21 +137,43 @@ MeasureOption = Annotated[
 def study_report(
     study_file: Annotated[Path, typer.Argument(help="The study file (.toml) the results are of.")],
     out_dir: Annotated[Path, typer.Option("--out", help="Folder of the report (index.html).")],
+    database: Annotated[
+        Path | None,
+        typer.Option(
+            help="The console's session database the study ran in (serve --database): report "
+            "the trials people ran at the experimenter's page."
+        ),
+    ] = None,
     results: Annotated[
         Path | None,
-        typer.Option(help="The results: a simulation's run.json (default: OUT/run.json)."),
+        typer.Option(help="A simulation's run.json (default without --database: OUT/run.json)."),
     ] = None,
     measure: MeasureOption = None,
 ) -> None:
-    """Write the study report: per-participant table, charts, paired tests, tidy CSVs."""
+    """Write the study report: per-participant table, charts, paired tests, questionnaires,
+    tidy CSVs. From the console's database (--database) or a simulation (run.json)."""
     from server.study.report import PRIMARY_MEASURES, write_report
+    from server.study.results import ResultsError
+    from server.study.results_store import results_from_store
     from server.study.simulate_record import SimulationRecord, results_from_record
 
     study = _load(study_file)
-    record_path = results if results is not None else out_dir / "run.json"
+    if database is not None and results is not None:
+        raise _failed("give --database (a study people ran) or --results (a simulation), not both")
     try:
-        record = SimulationRecord.load(record_path)
-        data = results_from_record(study, record, record_path)
+        if database is not None:
+            data = results_from_store(database, study.name)
+            if data.study_sha256 != study.sha256:
+                raise ResultsError(
+                    f"{database} holds study {study.name!r} loaded from a file with SHA-256 "
+                    f"{data.study_sha256[:12]}…, but {study.source} has SHA-256 "
+                    f"{study.sha256[:12]}…: give the study file as it was loaded (the "
+                    "experimenter's page shows its text)"
+                )
+        else:
+            record_path = results if results is not None else out_dir / "run.json"
+            record = SimulationRecord.load(record_path)
+            data = results_from_record(study, record, record_path)
         report = write_report(data, out_dir, measures=measure or PRIMARY_MEASURES)
     except (ConsoleError, OSError) as error:
         raise _failed(error) from None

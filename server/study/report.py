@@ -27,6 +27,13 @@ from pathlib import Path
 
 from server.study.report_charts import paired_dot_plot
 from server.study.report_html import TABLE_MEASURES, TITLES, UNITS, render
+from server.study.report_html_questionnaires import QUESTIONNAIRE_TITLES
+from server.study.report_questionnaires import (
+    QUESTIONNAIRE_COLUMNS,
+    QuestionnaireReport,
+    questionnaire_report,
+    write_questionnaires_csv,
+)
 from server.study.results import ResultsError, StudyResults
 from server.study.stats import MeasureAnalysis
 from server.study.tidy import (
@@ -77,6 +84,8 @@ class Report:
     excluded: tuple[str, ...]
     """Why trials or participants are not in the analysis, one line each."""
     trials: tuple[TrialRow, ...]
+    questionnaires: QuestionnaireReport
+    """The questionnaires' scores, counts and tests (``server.study.report_questionnaires``)."""
 
 
 def _mean(values: Sequence[float | None]) -> float | None:
@@ -150,6 +159,9 @@ def build_report(
         )
         for person in results.participants
     )
+    answered = questionnaire_report(
+        results, (first, second), [(r.participant, r.trial) for r in analysed], resamples=resamples
+    )
     return Report(
         results=results,
         conditions=(first, second),
@@ -159,6 +171,7 @@ def build_report(
         paired=paired,
         excluded=tuple(excluded),
         trials=tuple(rows),
+        questionnaires=answered,
     )
 
 
@@ -175,7 +188,8 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     write_trials_csv(out / "trials.csv", report.trials)
     write_events_csv(out / "events.csv", report.trials)
-    write_codebook(out / "codebook.csv")
+    write_questionnaires_csv(out / "questionnaires.csv", results)
+    write_codebook(out / "codebook.csv", [("questionnaires.csv", QUESTIONNAIRE_COLUMNS)])
     analysis = {
         "study": results.study,
         "simulated": results.simulated,
@@ -183,16 +197,21 @@ def write_report(
         "differences": f"{report.conditions[1]} - {report.conditions[0]}",
         "excluded": list(report.excluded),
         "measures": [a.as_dict() for a in report.analyses],
+        "questionnaires": report.questionnaires.as_dict(),
     }
     (out / "analysis.json").write_text(
         json.dumps(analysis, indent=2, allow_nan=False) + "\n", encoding="utf-8"
     )
-    for measure in report.measures:
-        participants, first, second = report.paired[measure]
+    charts = [(m, TITLES.get(m, m), UNITS[m], report.paired[m]) for m in report.measures]
+    charts += [
+        (key, QUESTIONNAIRE_TITLES.get(key, key), "score", data)
+        for key, data in report.questionnaires.paired.items()
+    ]
+    for measure, title, unit, (participants, first, second) in charts:
         paired_dot_plot(
             out / "charts" / measure,
-            title=TITLES.get(measure, measure),
-            unit=UNITS[measure],
+            title=title,
+            unit=unit,
             conditions=report.conditions,
             participants=participants,
             first=first,

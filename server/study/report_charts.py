@@ -72,8 +72,8 @@ def _draw(
         axes.grid(axis="y", color="#e5e5e5")
         axes.set_axisbelow(True)
         figure.tight_layout()
-        svg = path_stem.with_suffix(".svg")
-        png = path_stem.with_suffix(".png")
+        svg = path_stem.parent / f"{path_stem.name}.svg"
+        png = path_stem.parent / f"{path_stem.name}.png"
         path_stem.parent.mkdir(parents=True, exist_ok=True)
         # No date in the files: the same results give the same charts, byte for byte.
         figure.savefig(svg, format="svg", metadata={"Date": None})

@@ -20,7 +20,18 @@ if TYPE_CHECKING:
     from server.study.report import Report
     from server.study.stats import MeasureAnalysis
 
-__all__ = ["TABLE_MEASURES", "TITLES", "UNITS", "number", "p_text", "render", "stat_cells"]
+__all__ = [
+    "TABLE_MEASURES",
+    "TITLES",
+    "UNITS",
+    "e",
+    "measure_section",
+    "number",
+    "p_text",
+    "render",
+    "stat_cells",
+    "summary_table",
+]
 
 TABLE_MEASURES = (
     "victims_found",
@@ -213,19 +224,22 @@ def _sd_of(values: list[float | None]) -> float | None:
     return math.sqrt(sum((v - mean) ** 2 for v in got) / (len(got) - 1))
 
 
-def _summary(report: Report) -> str:
-    first, second = report.conditions
+def summary_table(
+    analyses: Iterable[MeasureAnalysis], conditions: tuple[str, str], titles: dict[str, str]
+) -> str:
+    """One row per analysed measure (or score): n, means, the test reported, p, Holm p."""
+    first, second = conditions
     head = (
         f"<tr><th class='text'>measure</th><th>n</th><th>mean {e(first)}</th>"
         f"<th>mean {e(second)}</th><th>mean difference</th><th>test reported</th><th>p</th>"
         "<th>Holm p</th><th>d_z</th><th>r</th></tr>"
     )
     rows = []
-    for a in report.analyses:
+    for a in analyses:
         m = a.measure
         rows.append(
             "<tr>"
-            + f'<td class="text"><a href="#{e(m)}">{e(TITLES.get(m, m))}</a></td>'
+            + f'<td class="text"><a href="#{e(m)}">{e(titles.get(m, m))}</a></td>'
             + _cell(m, "n", a.n, str(a.n))
             + _cell(m, "mean_first", a.mean_first, number(a.mean_first, 4))
             + _cell(m, "mean_second", a.mean_second, number(a.mean_second, 4))
@@ -240,12 +254,16 @@ def _summary(report: Report) -> str:
     return "<table>" + head + "".join(rows) + "</table>"
 
 
-def _measure(report: Report, a: MeasureAnalysis) -> str:
+def measure_section(
+    a: MeasureAnalysis,
+    paired: tuple[tuple[str, ...], tuple[float, ...], tuple[float, ...]],
+    title: str,
+    unit: str,
+) -> str:
+    """One measure's (or score's) section: chart, paired values, every figure, order check."""
     m = a.measure
-    title = TITLES.get(m, m)
-    unit = UNITS.get(m, "")
     first, second = a.conditions
-    people, xs, ys = report.paired[m]
+    people, xs, ys = paired
     diffs = "".join(
         f'<tr><td class="text">{e(who)}</td><td>{e(number(x, 4))}</td><td>{e(number(y, 4))}</td>'
         + _cell(m, f"difference.{who}", d, number(d, 4))
@@ -306,6 +324,8 @@ def _order(a: MeasureAnalysis) -> str:
 
 def render(report: Report) -> str:
     """The whole page."""
+    from server.study.report_html_questionnaires import questionnaires_section
+
     results = report.results
     first, second = report.conditions
     letters = ", ".join(f"{letter} = {c}" for c, letter in results.letters.items())
@@ -329,7 +349,11 @@ def render(report: Report) -> str:
                      f"minus their {first} value)"),
     ]  # fmt: skip
     facts = "".join(f"<dt>{e(k)}</dt><dd>{e(v)}</dd>" for k, v in identity)
-    measures = "".join(_measure(report, a) for a in report.analyses)
+    measures = "".join(
+        measure_section(a, report.paired[a.measure], TITLES.get(a.measure, a.measure),
+                        UNITS.get(a.measure, ""))
+        for a in report.analyses
+    )  # fmt: skip
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">
@@ -353,12 +377,14 @@ p-values of the tests reported are Holm-corrected across the {len(report.analyse
 below. Effect sizes: d_z = mean / SD of the differences (noncentral-t interval) and the
 matched-pairs rank-biserial r (bootstrap BCa interval). docs/study-metrics.md gives every
 formula.</p>
-{_summary(report)}
+{summary_table(report.analyses, report.conditions, TITLES)}
 {measures}
+{questionnaires_section(report.questionnaires, simulated=results.simulated)}
 <h2>Files</h2>
 <ul>
 <li><a href="trials.csv">trials.csv</a>: one row per participant, trial and measure</li>
 <li><a href="events.csv">events.csv</a>: tags, prompts, handovers and control changes</li>
+<li><a href="questionnaires.csv">questionnaires.csv</a>: every questionnaire score</li>
 <li><a href="codebook.csv">codebook.csv</a>: every column and measure</li>
 <li><a href="analysis.json">analysis.json</a>: every figure of the analysis</li>
 </ul>

@@ -27,11 +27,13 @@ __all__ = [
     "Column",
     "TrialRow",
     "analyse_trials",
+    "cell",
     "event_rows",
     "measure_data",
     "trial_rows",
     "write_codebook",
     "write_events_csv",
+    "write_rows",
     "write_trials_csv",
 ]
 
@@ -100,7 +102,7 @@ CODEBOOK: tuple[Column, ...] = (
 )
 
 
-def _cell(value: Any) -> str:
+def cell(value: Any) -> str:
     """A CSV cell: ``repr`` of a float (reads back exactly), nothing for ``None``; text
     that a spreadsheet would run as a formula gets a leading ``'``."""
     if value is None:
@@ -124,7 +126,7 @@ def trial_rows(trials: Iterable[TrialRow]) -> list[list[str]]:
     for t in trials:
         for measure, value in t.metrics.measures().items():
             cells = [*_ids(t), t.session_id, t.status, measure, value, units[measure]]
-            rows.append([_cell(v) for v in cells])
+            rows.append([cell(v) for v in cells])
     return rows
 
 
@@ -150,11 +152,12 @@ def event_rows(trials: Iterable[TrialRow]) -> list[list[str]]:
         for c in m.control_changes:
             out.append(["control_change", c.time_s, None, None, None, None, None, c.holder,
                         c.reason])  # fmt: skip
-        rows.extend([_cell(v) for v in [*_ids(t), *r]] for r in out)
+        rows.extend([cell(v) for v in [*_ids(t), *r]] for r in out)
     return rows
 
 
-def _write(path: Path, rows: Sequence[Sequence[str]]) -> Path:
+def write_rows(path: Path, rows: Sequence[Sequence[str]]) -> Path:
+    """Write ``rows`` (cells already text: ``cell``) as a CSV file, its folder made."""
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="", encoding="utf-8") as file:
         csv.writer(file, lineterminator="\n").writerows(rows)
@@ -163,21 +166,23 @@ def _write(path: Path, rows: Sequence[Sequence[str]]) -> Path:
 
 def write_trials_csv(path: Path, trials: Iterable[TrialRow]) -> Path:
     """Write ``trials.csv`` (one row per participant × trial × measure)."""
-    return _write(path, trial_rows(trials))
+    return write_rows(path, trial_rows(trials))
 
 
 def write_events_csv(path: Path, trials: Iterable[TrialRow]) -> Path:
     """Write ``events.csv`` (one row per tag, prompt, handover and control change)."""
-    return _write(path, event_rows(trials))
+    return write_rows(path, event_rows(trials))
 
 
-def write_codebook(path: Path) -> Path:
-    """Write ``codebook.csv``: every column of both files, then every measure."""
+def write_codebook(path: Path, extra: Sequence[tuple[str, Sequence[Column]]] = ()) -> Path:
+    """Write ``codebook.csv``: every column of both files (and of the ``extra`` files:
+    (file name, its columns)), then every measure."""
     rows = [[c.name for c in CODEBOOK]]
-    for file, columns in (("trials.csv", TRIAL_COLUMNS), ("events.csv", EVENT_COLUMNS)):
+    files = (("trials.csv", TRIAL_COLUMNS), ("events.csv", EVENT_COLUMNS), *extra)
+    for file, columns in files:
         rows += [["column", file, c.name, c.type, c.unit, c.description] for c in columns]
     rows += [["measure", "trials.csv", m.name, "number", m.unit, m.definition] for m in MEASURES]
-    return _write(path, rows)
+    return write_rows(path, rows)
 
 
 def measure_data(
