@@ -18,7 +18,6 @@ from fastapi.responses import HTMLResponse
 
 from server.api.headers import page_policy
 from server.study.records import QuestionnaireLink, StudyRecord, TrialRecord
-from server.study.runner import policy_warnings
 
 __all__ = [
     "FORM_LIMIT",
@@ -176,9 +175,7 @@ def study_summary(record: StudyRecord) -> str:
         for c in study.conditions
     )
     sequences = "".join(f"<li>{e(s.label())}</li>" for s in study.design.sequences)
-    warnings = "".join(
-        f"<li class='warning'>{e(w)}</li>" for w in (*study.warnings, *policy_warnings(study))
-    )
+    warnings = "".join(f"<li class='warning'>{e(w)}</li>" for w in study.warnings)
     asked = study.spec.questionnaires
     return (
         f"<p>{e(study.spec.description)} — from {e(record.source)}, SHA-256 "
@@ -217,6 +214,10 @@ def running_box(running: TrialRecord | None, *, watch: str | None, observer: str
         f"running in scene {e(running.scene)} (session {running.session_id}, since "
         f"{e(when(running.started_at))}, limit {running.time_limit_s:g} s): "
         f"<span id='live-status'>running</span></p><p>{links}</p>"
+        f"<form method='post' action='{e(base)}/start' class='inline' id='start-form'>"
+        "<button type='submit' id='start-robot' class='big'>Start the robot</button> "
+        "<span class='hint'>The robot waits for Start (here, or the operator's Start in the "
+        "console); the trial's clock and time limit run from it.</span></form> "
         f"<form method='post' action='{e(base)}/end' class='inline'><input name='note' "
         "id='end-note' size='40' placeholder='note (optional)' maxlength='2000'> "
         "<button type='submit' id='end-trial'>End trial</button></form> "

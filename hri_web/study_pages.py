@@ -340,14 +340,16 @@ async def hand_over(request: Request, name: str, who: str) -> Response:
 
 @router.post("/study/{name}/trials/{trial_id}/{action}")
 async def trial_action(request: Request, name: str, trial_id: int, action: str) -> Response:
-    """End, abort or repeat a trial; back to its participant's page."""
+    """Start the robot in, end, abort or repeat a trial; back to its participant's page."""
     try:
         desk = _desk(request, get=False)
         fields = await form_fields(request)
         note = fields.get("note") or None
         trial = await _off(desk.store.trial, name, trial_id)
         back = participant_url(name, trial.participant)
-        if action == "end":
+        if action == "start":
+            await desk.runner.press_start(_client(), name, trial_id)
+        elif action == "end":
             await desk.runner.end(_client(), name, trial_id, note=note)
         elif action == "abort":
             await desk.runner.abort(_client(), name, trial_id, note=note)

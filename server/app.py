@@ -19,6 +19,7 @@ from robot_bridge.driver import RobotDriver
 from robot_bridge.types import MapSpec
 from server.deliberation.baselines.nearest_frontier import FrontierBrain
 from server.deliberation.cells import CellBelief
+from server.deliberation.config import ControllerConfig
 from server.deliberation.controller import Brain, Controller
 from server.deliberation.decisions import Mode
 from server.deliberation.exploration import ExplorationWeights
@@ -52,9 +53,14 @@ class App:
     """Records every session into ``settings.database`` (opened and migrated by ``build``)."""
 
     def controller(
-        self, map_spec: MapSpec, mode: Mode, weights: ExplorationWeights
+        self,
+        map_spec: MapSpec,
+        mode: Mode,
+        weights: ExplorationWeights,
+        config: ControllerConfig | None = None,
     ) -> DeliberationController:
-        """A fresh controller for ``map_spec``'s extent (the runtime's ``ControllerFactory``)."""
+        """A fresh controller for ``map_spec``'s extent (the runtime's ``ControllerFactory``);
+        ``config``: a study condition's (default: the console's ``ControllerConfig()``)."""
         settings = self.settings
         brain: Brain | None = None
         if settings.brain == "frontier":
@@ -69,6 +75,7 @@ class App:
             weights=weights,
             brain=brain,
             picker=NearestFrontierPicker() if settings.brain == "frontier" else DirectionPicker(),
+            config=config or ControllerConfig(),
             seed=settings.seed,
         )
 

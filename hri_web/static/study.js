@@ -12,15 +12,23 @@ function formatSeconds(s) {
 function watchRunningTrial() {
   const box = document.getElementById("running");
   const line = document.getElementById("live-status");
+  const start = document.getElementById("start-form");
   if (!box || !line) return;
   const url = box.dataset.trialUrl;
-  const started = Number(box.dataset.started);
-  const limit = Number(box.dataset.limit);
   let over = false;
-  function tick() {
-    if (over) return;
-    const elapsed = Date.now() / 1000 - started;
-    line.textContent = `running for ${formatSeconds(elapsed)} of ${formatSeconds(limit)}`;
+  // The console's trial (/api/trial) says whether the robot waits for Start and how long
+  // it has run; the study's trial says when it is over.
+  function show(consoleTrial) {
+    const limit = consoleTrial.time_limit_s;
+    const of = limit ? ` of ${formatSeconds(limit)}` : "";
+    if (consoleTrial.state === "waiting_for_start") {
+      line.textContent = "waiting for Start: the robot does not move yet";
+    } else if (consoleTrial.state === "running") {
+      line.textContent = `running for ${formatSeconds(consoleTrial.elapsed_s)}${of}`;
+    } else {
+      line.textContent = `the console's trial ended after ${formatSeconds(consoleTrial.elapsed_s)}`;
+    }
+    if (start) start.style.display = consoleTrial.state === "waiting_for_start" ? "" : "none";
   }
   async function poll() {
     if (over) return;
@@ -32,16 +40,17 @@ function watchRunningTrial() {
           over = true;
           line.textContent = `${trial.status}${trial.note ? ": " + trial.note : ""} (reload the page)`;
           box.classList.add("over");
+          if (start) start.style.display = "none";
           return;
         }
       }
+      const live = await fetch("/api/trial", { credentials: "same-origin", cache: "no-store" });
+      if (live.ok) show(await live.json());
     } catch (error) {
       line.textContent = "the console does not answer";
     }
-    setTimeout(poll, 1000);
+    setTimeout(poll, 500);
   }
-  tick();
-  setInterval(tick, 1000);
   poll();
 }
 

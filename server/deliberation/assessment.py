@@ -78,5 +78,6 @@ class Assessment:
             identify_moves=identify_plan is not None and bool(identify_plan.actions),
             can_ask=can_ask,
             stuck=stuck,
+            asks=self.config.ask,
         )
         return situation, identify_plan if cand is not None else explore_plan

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from server.deliberation.checks import check_count, check_instance, check_number
+from server.deliberation.decisions import PromptKind
+from server.deliberation.errors import ConfigError
 from server.deliberation.rewards import Rewards
 from server.deliberation.terrain import TerrainThresholds
 from server.deliberation.victims import VictimParams
@@ -21,7 +23,10 @@ class ControllerConfig:
     autonomous mode, an uncertain victim is tagged at or above this ``p``, 0.5 (the middle of
     the uncertain band), else dismissed. ``rewards``: what the brain earns (Table I);
     ``victims``: the numbers of ``p = f(h, s)``; ``terrain``: the limits that classify the
-    cell ahead. A bad value is a ``ConfigError`` naming the field.
+    cell ahead. ``ask``: the prompt kinds put to an operator in semi_auto, all three by
+    default; a kind left out is decided as in autonomous mode (an uncertain victim settled by
+    ``autonomous_tag_p``, the robot's own direction, no take-over: a study condition's
+    ``prompts.ask``). A bad value is a ``ConfigError`` naming the field.
     """
 
     stuck_after: int = 2
@@ -29,6 +34,7 @@ class ControllerConfig:
     rewards: Rewards = field(default_factory=Rewards)
     victims: VictimParams = field(default_factory=VictimParams)
     terrain: TerrainThresholds = field(default_factory=TerrainThresholds)
+    ask: frozenset[PromptKind] = frozenset(PromptKind)
 
     def __post_init__(self) -> None:
         owner = type(self).__name__
@@ -37,3 +43,10 @@ class ControllerConfig:
         check_instance(owner, "rewards", self.rewards, Rewards)
         check_instance(owner, "victims", self.victims, VictimParams)
         check_instance(owner, "terrain", self.terrain, TerrainThresholds)
+        if not isinstance(self.ask, frozenset) or not all(
+            isinstance(kind, PromptKind) for kind in self.ask
+        ):
+            raise ConfigError(
+                f"{owner}.ask = {self.ask!r}: give a frozenset of PromptKind "
+                f"({', '.join(k.value for k in PromptKind)})"
+            )

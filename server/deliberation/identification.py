@@ -16,7 +16,7 @@ from typing import Any
 from robot_bridge.types import Pose
 from server.deliberation.belief import BeliefMap
 from server.deliberation.config import ControllerConfig
-from server.deliberation.decisions import Mode, Tag
+from server.deliberation.decisions import Mode, PromptKind, Tag
 from server.deliberation.planning import Cell, Plan, plan_to
 from server.deliberation.tracker import Candidate, VictimTracker
 from server.deliberation.victims import VictimCall, call
@@ -54,11 +54,8 @@ class Identification:
             if verdict is VictimCall.DISMISS:
                 self._dismiss(cand)
                 continue
-            if (
-                verdict is VictimCall.ASK
-                and mode is not Mode.SEMI_AUTO
-                and cand.adjacent_p is not None
-            ):
+            asked = mode is Mode.SEMI_AUTO and PromptKind.VICTIM in self.config.ask
+            if verdict is VictimCall.ASK and not asked and cand.adjacent_p is not None:
                 if cand.adjacent_p < self.config.autonomous_tag_p:
                     self._dismiss(cand)
                     continue

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from robot_bridge.types import Action, Heading, Pose
 from server.deliberation.belief import BeliefMap
 from server.deliberation.cells import PASSABLE, CellBelief
+from server.deliberation.decisions import PromptKind
 from server.deliberation.planning import Plan
 
 __all__ = ["Ahead", "NavState", "RelDir", "Situation", "nav_state"]
@@ -118,7 +119,9 @@ class Situation:
     state towards the exploration target / the candidate; ``explore_new_target``: the last
     exploration target was reached (or given up) and a new one chosen at this decision.
     ``can_ask``: prompts may go to an operator (semi_auto); ``must_ask``: the rules hand
-    this decision to the operator (stuck in semi_auto).
+    this decision to the operator (stuck in semi_auto). ``asks``: the prompt kinds the
+    operator is asked at all (a study condition may ask fewer: ``ControllerConfig.ask``);
+    ``may_ask`` combines the two.
     """
 
     candidate: bool
@@ -135,6 +138,17 @@ class Situation:
     """The plan to face the candidate has a move to make."""
     can_ask: bool
     stuck: bool
+    asks: frozenset[PromptKind] = frozenset(PromptKind)
+
+    def may_ask(self, kind: PromptKind) -> bool:
+        """A prompt of ``kind`` may go to the operator now."""
+        return self.can_ask and kind in self.asks
+
+    @property
+    def root_kind(self) -> PromptKind:
+        """What an HC node at the top asks: about the victim faced, else for a direction
+        (``server.deliberation.prompts.prompt_kind``)."""
+        return PromptKind.VICTIM if self.adjacent else PromptKind.DIRECTION
 
     def nav_for(self, identifying: bool) -> NavState:
         """Navigate's state for the parent that called it."""

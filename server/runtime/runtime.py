@@ -3,9 +3,8 @@
 The runtime owns the ``Bridge`` (the active robot driver), the controller, the ``EventBus``
 and the recorder hook, and runs the deliberation loop (``server.runtime.loop``) as a task:
 sense → update belief → decide → act or prompt → publish. Operators reach it through
-``runtime.commands`` (``teleop``, ``answer``, ``set_mode`` …), which raise ``ConsoleError``
-when refused, ``runtime.sessions`` (scene and robot changes) and ``runtime.trials`` (Start
-and End: nothing moves before Start); ``server.api`` turns the errors into replies.
+``runtime.commands`` (``teleop``, ``answer``, ``set_mode`` …; a refusal is a ``ConsoleError``),
+``runtime.sessions`` (scene and robot changes) and ``runtime.trials`` (Start and End).
 
 Safety lives here too. The deadman's watch (``server.deadman_watch``), a thread of its own
 ticking every ``tick_s``, halts the robot when the driving client goes silent for
@@ -13,7 +12,7 @@ ticking every ``tick_s``, halts the robot when the driving client goes silent fo
 watch, keeps the bridge's own deadman fed while this loop is alive, and publishes ``state``
 telemetry at ``state_hz``. A disconnect, a release of control or a ``stop`` command stops
 the robot at once, mid-step if need be; nothing moves again without a fresh command. The
-deadman is armed while a teleop step is queued or under way, and disarmed when it finished.
+deadman is armed while a teleop step is queued or under way.
 
 The robot's own reports (``server.runtime.reports``) hold it: a FAULT until an operator
 acknowledges it, a link that came back until an operator confirms the reconnect. A link
@@ -35,6 +34,7 @@ from robot_bridge.types import MapSpec
 from server.bus import EventBus, Subscription
 from server.control import Client, ControlAuthority, Deadman, EStopLatch, Role
 from server.deadman_watch import DeadmanWatch
+from server.deliberation.config import ControllerConfig
 from server.deliberation.decisions import Mode, Prompt, PromptResponse
 from server.deliberation.exploration import ExplorationWeights
 from server.errors import CommandError
@@ -92,6 +92,7 @@ class Runtime:
         robots: RobotFactory | None = None,
         viser_port: int | None = None,
         clock: Callable[[], float] = time.monotonic,
+        controller_config: ControllerConfig | None = None,
     ) -> None:
         self.bridge = bridge
         self.start_index = start
@@ -115,8 +116,10 @@ class Runtime:
         self.weights = weights or ExplorationWeights()
         self.state = SessionState()
         self.closing = False
+        self.controller_config = controller_config
+        """The next sessions' controller settings (a study's prompt policy); None: the app's."""
         self._controller_factory = controller_factory
-        self.controller = controller_factory(self.map_spec, mode, self.weights)
+        self.controller = controller_factory(self.map_spec, mode, self.weights, controller_config)
         self._tasks: list[asyncio.Task[None]] = []
         self._recorders: list[asyncio.Task[None]] = []
         self.sinks: list[EventSink] = []
@@ -300,8 +303,10 @@ class Runtime:
         self.faults.require_clear(what)
 
     def renew_controller(self) -> None:
-        """A fresh controller (a new map) for the scene, mode and weights now."""
-        self.controller = self._controller_factory(self.map_spec, self.mode, self.weights)
+        """A fresh controller (a new map) for the scene, mode, weights and config now."""
+        self.controller = self._controller_factory(
+            self.map_spec, self.mode, self.weights, self.controller_config
+        )
         self.state.closed_prompts.clear()
 
     async def sync_prompt(self) -> None:

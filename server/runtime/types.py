@@ -10,6 +10,7 @@ from typing import Any, Protocol
 from robot_bridge.types import Action, MapSpec, MoveResult, SensorFrame
 from server.control import Client
 from server.deliberation.belief import BeliefMap
+from server.deliberation.config import ControllerConfig
 from server.deliberation.decisions import Decision, Mode, Prompt, PromptResponse, Tag
 from server.deliberation.exploration import ExplorationWeights
 from server.events import Event, LinkReconnected
@@ -54,8 +55,11 @@ class DeliberationController(Protocol):
     def operator_tag(self) -> Tag | None: ...
 
 
-ControllerFactory = Callable[[MapSpec, Mode, ExplorationWeights], DeliberationController]
-"""Makes a fresh controller for a map's extent, in a mode, with the operator's weights."""
+ControllerFactory = Callable[
+    [MapSpec, Mode, ExplorationWeights, ControllerConfig | None], DeliberationController
+]
+"""Makes a fresh controller for a map's extent, in a mode, with the operator's weights and
+a ``ControllerConfig`` (``None``: the factory's own)."""
 
 
 class EventSink(Protocol):

@@ -57,7 +57,8 @@ def trial_metrics(
     tolerance_cells: int = 0,
 ) -> TrialMetrics:
     """The metrics of one trial from its items: one session's, in seq order, from its
-    ``session_started``; the trial ends at the first ``session_ended`` (else the last item).
+    ``session_started``; the trial's clock runs from its ``trial_started`` (else the first
+    item) to the first ``trial_ended`` or ``session_ended`` (else the last item).
 
     ``cell_m``: the session's cell side in metres (its row's ``map["cell_m"]``);
     ``initial_cells``: the belief map at the start (``map["cells"]``, ``[x, y, CellBelief

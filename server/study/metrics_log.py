@@ -10,7 +10,15 @@ from server.deliberation.cells import CellBelief
 from server.recording import StoredItem
 from server.study.metrics_records import Cell, EventLogError
 
-__all__ = ["NONE", "belief_of", "cell_of", "field_of", "first_mode", "trial_window"]
+__all__ = [
+    "NONE",
+    "belief_of",
+    "cell_of",
+    "field_of",
+    "first_mode",
+    "trial_start",
+    "trial_window",
+]
 
 NONE = type(None)
 """A JSON null's type, for ``field_of``'s ``types``."""
@@ -61,7 +69,10 @@ def belief_of(value: object, where: str) -> CellBelief:
 
 
 def trial_window(items: list[StoredItem]) -> tuple[list[StoredItem], StoredItem | None]:
-    """The trial's items: from the first to the first ``session_ended`` (or the last)."""
+    """The trial's items: from the first to the first ``trial_ended`` or ``session_ended``
+    (or the last), and that end. The trial's clock starts at its ``trial_started``
+    (``trial_start``): the items before it (the session waiting for Start) are kept, as the
+    map and mode they set count, but their time does not."""
     if not items:
         raise EventLogError("the event log is empty: a trial needs its session's items")
     for before, item in itertools.pairwise(items):
@@ -77,9 +88,18 @@ def trial_window(items: list[StoredItem]) -> tuple[list[StoredItem], StoredItem 
                 "session; pass one session's items (SessionStore.items(session_id))"
             )
     for i, item in enumerate(items):
-        if item.kind == "session_ended":
+        if item.kind in ("session_ended", "trial_ended"):
             return items[: i + 1], item  # what follows (a second end, states) is not the trial
     return items, None
+
+
+def trial_start(window: list[StoredItem]) -> float:
+    """When the trial's clock starts: its ``trial_started`` (Start was pressed), else the
+    first item (a log from before trials waited for Start)."""
+    for item in window:
+        if item.kind == "trial_started":
+            return item.time
+    return window[0].time
 
 
 def first_mode(window: list[StoredItem]) -> str:

@@ -180,7 +180,8 @@ class TrialMetrics:
     trial's start; ``measures()`` gives the scalar measures of ``MEASURES``."""
 
     complete: bool
-    """The log holds the session's end (``session_ended``); else it stops where it stops."""
+    """The log holds the trial's end (``trial_ended`` or ``session_ended``); else it stops
+    where it stops."""
     end_reason: str | None
     total_time_s: float
     victims: tuple[Cell, ...]

@@ -17,7 +17,15 @@ from typing import Literal
 
 from server.deliberation.cells import CellBelief
 from server.recording import StoredItem
-from server.study.metrics_log import NONE, belief_of, cell_of, field_of, first_mode, trial_window
+from server.study.metrics_log import (
+    NONE,
+    belief_of,
+    cell_of,
+    field_of,
+    first_mode,
+    trial_start,
+    trial_window,
+)
 from server.study.metrics_records import (
     COLLISION_KINDS,
     DRIVING_STATES,
@@ -122,10 +130,11 @@ class TrialReplay:
     def run(self, items: Iterable[StoredItem]) -> TrialMetrics:
         """Replay the trial's items and measure it."""
         window, ended = trial_window(list(items))
-        self.start = self.last = window[0].time
+        self.start = self.last = trial_start(window)
         self.flags.mode = first_mode(window)
         for item in window:
-            self._advance(item.time)
+            if item.time >= self.start:  # waiting for Start takes no trial time
+                self._advance(item.time)
             handler = getattr(self, f"_on_{item.kind}", None)
             if handler is not None:
                 handler(item)
@@ -133,7 +142,7 @@ class TrialReplay:
         self._advance(end)
         self._set_takeover(False, end, "", "trial_end")
         self._set_mode("", end, "", "trial_end")
-        reason = None if ended is None else field_of(ended, "data.reason", (str,))
+        reason = None if ended is None else str(field_of(ended, "data.reason", (str,)))
         return self._metrics(end, ended is not None, reason)
 
     def _advance(self, time: float) -> None:

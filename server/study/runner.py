@@ -2,24 +2,24 @@
 
 "Start the next trial" checks everything first — the participant is enrolled and active, no
 trial runs, the robot is the simulator, the e-stop is clear — so a refused start changes
-neither the database nor the console. Then it sets the condition (mode and exploration
-weights), puts the robot in the trial's scene with its victims moved (a new session, a
-fresh map), waits until the recorder has written that session, and marks the trial running
-in it. The trial's time limit is watched here; the experimenter's End and Abort, the limit
-and the robot leaving the scene end it. A trial whose session ends any other way (a crash,
-``kill -9``, a shutdown, a scene switched by hand) is ``interrupted``
-(``server.study.store_trials.reconcile``) and can be repeated.
+neither the database nor the console. Then it sets the condition (mode, exploration weights
+and prompt policy), puts the robot in the trial's scene with its victims moved (a new
+session, a fresh map), gives the session's trial the condition's time limit, waits until
+the recorder has written that session, and marks the study's trial running in it. The robot
+does not move until the operator or the experimenter presses Start (``runtime.trials``;
+``serve --autostart`` presses it for scripts): the trial's clock and its time limit run from
+Start, and its measures are taken from Start to End (``server.study.metrics``).
+
+The console's trial ends it: the time limit, End pressed in the console, the robot leaving
+the scene (the runner watches ``runtime.trials`` and writes the study's trial down as ended,
+with why); so do the experimenter's End and Abort here. A trial whose session ends any other
+way (a crash, ``kill -9``, a shutdown, a scene switched by hand) is ``interrupted``
+(``server.study.store_trials.reconcile``) and can be repeated. Once a trial is over, the
+console is put in teleop and an idle session starts on the same scene, with the console's
+own controller settings and time limit.
 
 Everything the study asks of the runtime is in the functions at the bottom, one per action
-(``prepare_condition``, ``enter_scene``, ``recorded_session``, ``stop_trial``), so that the
-runtime's own trials (waiting for Start, ending at the limit: ``runtime.trials``) replace
-their bodies, not this module's logic. Until those are on main the robot drives as soon as
-the scene is switched, and End stops it by putting the console in teleop and starting an
-idle session on the same scene, so the trial's session ends exactly at End.
-
-The condition's prompt policy (which prompts are asked, the uncertain band of ``p``, when
-stuck) is not applied: the console's controller factory takes the mode and the weights only.
-``policy_warnings`` says so for every condition that asks for anything but the defaults.
+(``prepare_condition``, ``enter_scene``, ``recorded_session``, ``stop_trial``).
 """
 
 from __future__ import annotations
@@ -34,15 +34,14 @@ from server.deliberation.decisions import Mode
 from server.errors import CommandError, ConsoleError
 from server.recording import Recorder
 from server.runtime import Runtime
-from server.study.records import StudyDatabaseError, TrialRecord, TrialStatus
-from server.study.spec import PromptsSpec
+from server.study.records import StudyDatabaseError, TrialRecord, TrialStateError, TrialStatus
 from server.study.store import StudyStore
-from server.study.study import Condition, Study
+from server.study.study import Condition
+from server.trial import TrialEndReason
 
 __all__ = [
     "StudyRunner",
     "enter_scene",
-    "policy_warnings",
     "prepare_condition",
     "recorded_session",
     "require_ready",
@@ -51,6 +50,8 @@ __all__ = [
 
 log = logging.getLogger("server.study")
 
+WATCH_S = 0.05
+"""How often the runner looks whether the console's trial has ended."""
 SESSION_WAIT_S = 10.0
 """How long the runner waits for the recorder to write a trial's session before it gives
 up (a full disk or a locked file: the recorder's status says which)."""
@@ -78,6 +79,7 @@ class StudyRunner:
             before = self.recorder.session_id
             await prepare_condition(self.runtime, client, condition)
             await enter_scene(self.runtime, client, scene, trial.start)
+            self.runtime.trials.prepare(time_limit_s=trial.time_limit_s)
             session_id = await recorded_session(self.recorder, before)
             started = await asyncio.to_thread(
                 lambda: self.store.start_trial(
@@ -86,6 +88,19 @@ class StudyRunner:
             )
             self._watch_limit(started)
             return started
+
+    async def press_start(self, client: Client, study: str, trial_id: int) -> None:
+        """Press Start on the console for the running trial ``trial_id`` (the robot may move,
+        the trial's clock runs); refused when it is not the trial running, or the console's
+        trial runs or ended already (``runtime.trials.start`` says which)."""
+        async with self._lock:
+            running = await asyncio.to_thread(self.store.running_trial)
+            if running is None or running.id != trial_id or running.study != study:
+                raise TrialStateError(
+                    f"trial {trial_id} of study {study!r} is not the trial running: start it "
+                    "with Start next trial first"
+                )
+            await self.runtime.trials.start(client)
 
     async def end(
         self, client: Client, study: str, trial_id: int, *, note: str | None = None
@@ -120,28 +135,40 @@ class StudyRunner:
 
     def _watch_limit(self, trial: TrialRecord) -> None:
         self._cancel_limit()
-        self._limit = asyncio.create_task(self._time_limit(trial), name="study-time-limit")
+        self._limit = asyncio.create_task(self._watch(trial), name="study-trial-watch")
 
     def _cancel_limit(self) -> None:
         if self._limit is not None and self._limit is not asyncio.current_task():
             self._limit.cancel()
         self._limit = None
 
-    async def _time_limit(self, trial: TrialRecord) -> None:
-        """End ``trial`` when its time limit is reached, if it still runs then."""
-        await asyncio.sleep(trial.time_limit_s)
-        client = Client(name="time limit", role=Role.EXPERIMENTER, keepalive=False)
+    async def _watch(self, trial: TrialRecord) -> None:
+        """Write ``trial`` down as ended when the console's trial ends in its session (the
+        time limit, End in the console, the robot done); stop watching when the session
+        changes (the store marks the trial interrupted then)."""
+        trials = self.runtime.trials
+        while self.recorder.session_id == trial.session_id and not trials.ended:
+            await asyncio.sleep(WATCH_S)
+        if self.recorder.session_id != trial.session_id:
+            return
+        status = trials.status()
+        reasons: dict[TrialEndReason | None, str] = {
+            TrialEndReason.TIME_LIMIT: f"the time limit of {trial.time_limit_s:g} s was reached",
+            TrialEndReason.OPERATOR: f"ended at the console by {status.ended_by}",
+            TrialEndReason.ROBOT_DONE: "the robot left the scene: it explored what it could",
+        }
+        why = reasons.get(status.end_reason, f"the console's trial ended ({status.end_reason})")
+        client = Client(name="study runner", role=Role.EXPERIMENTER, keepalive=False)
         try:
-            await self._end_at_limit(client, trial)
+            await self._end_over(client, trial, why)
         except ConsoleError as error:  # a database gone bad: the experimenter ends it
-            log.error("%s at the end of its time limit: %s", trial.title(), error)
+            log.error("%s, when its console trial ended: %s", trial.title(), error)
 
-    async def _end_at_limit(self, client: Client, trial: TrialRecord) -> None:
+    async def _end_over(self, client: Client, trial: TrialRecord, note: str) -> None:
         async with self._lock:
             now = await asyncio.to_thread(self.store.running_trial)
             if now is None or now.id != trial.id:
                 return
-            note = f"the time limit of {trial.time_limit_s:g} s was reached"
             await asyncio.to_thread(lambda: self.store.end_trial(trial.study, trial.id, note=note))
             self._limit = None
             await self._stop(client)
@@ -153,28 +180,6 @@ class StudyRunner:
             task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await task
-
-
-def policy_warnings(study: Study) -> list[str]:
-    """What of the study's conditions this console does not apply (module docstring)."""
-    default = PromptsSpec()
-    warnings = []
-    for name, spec in study.spec.conditions.items():
-        prompts = spec.prompts
-        changed = [
-            key
-            for key in ("dismiss_below", "tag_above", "stuck_after", "autonomous_tag_p")
-            if getattr(prompts, key) != getattr(default, key)
-        ]
-        if prompts.ask is not None and set(prompts.ask) != {"victim", "direction", "takeover"}:
-            changed.insert(0, "ask")
-        if changed:
-            warnings.append(
-                f"condition {name}: prompts.{', prompts.'.join(changed)} are not applied by "
-                "this console yet (its controller asks every prompt kind with the default "
-                "thresholds); the trials run with the defaults"
-            )
-    return warnings
 
 
 # -- what the study asks of the runtime: one function per action -------------------------------
@@ -192,8 +197,9 @@ def require_ready(runtime: Runtime) -> None:
 
 
 async def prepare_condition(runtime: Runtime, client: Client, condition: Condition) -> None:
-    """Set the condition's mode and exploration weights (the session about to start takes
-    them: a fresh controller is made with both)."""
+    """Set the condition's mode, exploration weights and prompt policy (the session about to
+    start takes them: a fresh controller is made with all three)."""
+    runtime.controller_config = condition.controller_config()
     await runtime.commands.set_mode(client, condition.mode)
     await runtime.commands.set_weights(client, condition.weights)
 
@@ -227,13 +233,18 @@ async def recorded_session(recorder: Recorder, before: int | None) -> int:
 
 
 async def stop_trial(runtime: Runtime, client: Client) -> bool:
-    """The trial is over: the robot stops and the trial's session ends now. The console is
-    put in teleop (nothing drives itself) and an idle session starts on the same scene;
+    """The trial is over: the console's trial ends (if it still runs: the robot stops, its
+    summary is logged) and its session ends now. The console is put in teleop (nothing drives
+    itself) and an idle session starts on the same scene with the console's own settings;
     whether it did (not on a robot that is no longer the simulator: the mode stops it)."""
+    if runtime.trials.running:
+        await runtime.trials.end(client)
     await runtime.commands.set_mode(client, Mode.TELEOP)
+    runtime.controller_config = None  # the idle session after it: the console's own
     try:
         await runtime.sessions.reset_scene(client)
     except CommandError as error:
         log.warning("the study trial ended, but its session goes on: %s", error)
         return False
+    runtime.trials.prepare(time_limit_s=runtime.config.trial_time_limit_s)
     return True

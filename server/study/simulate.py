@@ -13,9 +13,9 @@ label)`` (``server.study.seeding``), so a participant's trials differ from each 
 from everyone else's, and the same ``seed`` gives the same study.
 
 The practice trial is not run: a simulated operator does not learn from it, and it is
-never analysed. The study's prompt policy (``ask``, the band of ``p``, ``stuck_after``)
-is the console's own in this version (the runtime takes weights and mode from a study, not
-yet its prompt policy); a condition whose policy differs is named in the record's notes.
+never analysed. Each trial runs with its condition's mode, weights and prompt policy
+(``ask``, the band of ``p``, ``stuck_after``, ``autonomous_tag_p``: the runtime's
+``controller_config``), as a live trial does.
 """
 
 from __future__ import annotations
@@ -24,7 +24,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from server.deliberation.decisions import Mode, PromptKind
 from server.study.assignment import Manifest, software_version
 from server.study.operators import OperatorModel, SimulatedOperator
 from server.study.plan import PlannedTrial, plan_slot, victim_layouts
@@ -35,13 +34,8 @@ from server.study.simulate_trial import SimulationSettings, TrialRun, run_trial
 from server.study.study import Condition, Study
 from sim.scene_io import save_scene
 
-__all__ = ["Progress", "SimulationPlan", "policy_notes", "simulate_study"]
+__all__ = ["Progress", "SimulationPlan", "simulate_study"]
 
-_DEFAULT_ASK = {
-    Mode.SEMI_AUTO: frozenset(PromptKind),
-    Mode.TELEOP: frozenset(),
-    Mode.AUTONOMOUS: frozenset(),
-}
 
 Progress = Callable[[str, PlannedTrial, TrialRun | None], None]
 """Told ``(participant, trial, None)`` as a trial starts and ``(…, run)`` as it ends."""
@@ -58,30 +52,6 @@ class SimulationPlan:
     out: Path
     model: OperatorModel = field(default_factory=OperatorModel)
     settings: SimulationSettings = field(default_factory=SimulationSettings)
-
-
-def policy_notes(study: Study) -> list[str]:
-    """The conditions whose prompt policy differs from the console's, which ran instead."""
-    notes = []
-    for c in study.conditions:
-        differs = [
-            name
-            for name, same in (
-                ("ask", c.ask == _DEFAULT_ASK[c.mode]),
-                ("dismiss_below", c.dismiss_below == 0.3),
-                ("tag_above", c.tag_above == 0.7),
-                ("stuck_after", c.stuck_after == 2),
-                ("autonomous_tag_p", c.autonomous_tag_p == 0.5),
-            )
-            if not same
-        ]
-        if differs:
-            notes.append(
-                f"condition {c.name}: prompts {', '.join(differs)} differ from the console's "
-                "defaults; the runtime does not take a study's prompt policy yet, so the "
-                "defaults ran"
-            )
-    return notes
 
 
 def _seed(seed: int, what: str, slot: int, label: str) -> int:
@@ -160,7 +130,7 @@ async def simulate_study(
             "record_images_hz": plan.settings.record_images_hz,
         },
         participants=tuple(people),
-        notes=tuple(policy_notes(study)),
+        notes=(),
     )
     record.save(plan.out / "run.json")
     return record

@@ -29,7 +29,6 @@ from server.app import build
 from server.bus import Subscription
 from server.control import Client, Role
 from server.deliberation.decisions import Mode
-from server.deliberation.exploration import ExplorationWeights
 from server.errors import ConsoleError
 from server.events import Event, FrameSensed, SessionEnded
 from server.recording import Recorder
@@ -131,7 +130,7 @@ def _runtime(
     settings: Settings,
     scene: Scene,
     start: int,
-    weights: ExplorationWeights,
+    condition: Condition,
     clock: StudyClock,
     sim: SimulationSettings,
 ) -> tuple[Runtime, Recorder]:
@@ -154,11 +153,12 @@ def _runtime(
         app.controller,
         start=start,
         mode=Mode(settings.mode),
-        weights=weights,
+        weights=condition.weights,
         config=config,
         robots=app.robots,
         viser_port=None,
         clock=clock,
+        controller_config=condition.controller_config(),
     )
     recorder = app.recorder
     assert recorder is not None
@@ -194,7 +194,7 @@ async def run_trial(
         http_port=0,
         viser_port=0,
     )
-    runtime, recorder = _runtime(settings, scene, start, condition.weights, clock, sim)
+    runtime, recorder = _runtime(settings, scene, start, condition, clock, sim)
     subscription = runtime.subscribe(maxsize=4096)
     await runtime.start()
     try:

@@ -7,8 +7,9 @@ controller settings, each scene is loaded, the design is balanced.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+from server.deliberation.config import ControllerConfig
 from server.deliberation.decisions import Mode, PromptKind
 from server.deliberation.exploration import ExplorationWeights
 from server.study.design import Design
@@ -35,6 +36,20 @@ class Condition:
     stuck_after: int
     autonomous_tag_p: float
     description: str = ""
+
+    def controller_config(self) -> ControllerConfig:
+        """The console's controller settings with this condition's prompt policy (the
+        runtime's ``controller_config`` for the condition's trials)."""
+        base = ControllerConfig()
+        return replace(
+            base,
+            ask=self.ask,
+            stuck_after=self.stuck_after,
+            autonomous_tag_p=self.autonomous_tag_p,
+            victims=replace(
+                base.victims, dismiss_below=self.dismiss_below, tag_above=self.tag_above
+            ),
+        )
 
 
 @dataclass(frozen=True, eq=False)

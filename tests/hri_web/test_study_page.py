@@ -94,7 +94,13 @@ def test_the_experimenter_runs_a_trial_and_the_questionnaire_refuses_a_bad_answe
 
     page.locator("#start-next").click()
     expect(page.locator("#running-title")).to_have_text("P01 practice (teleop)")
-    expect(page.locator("#live-status")).to_contain_text("running for")  # the script's line
+    expect(page.locator("#live-status")).to_have_text(
+        "waiting for Start: the robot does not move yet"
+    )  # the script's line, from the console's own trial
+    page.locator("#start-robot").click()
+    expect(page.locator("#running-title")).to_have_text("P01 practice (teleop)")
+    expect(page.locator("#live-status")).to_contain_text("running for")
+    expect(page.locator("#start-robot")).to_be_hidden()
     expect(page.locator("#watch-live")).to_be_visible()
     shot(page, "study-trial-running")
     page.locator("#to-study").click()

@@ -179,7 +179,9 @@ def scripted_factory(
     ``console.controllers``."""
     scripted = list(first)
 
-    def make(map_spec: MapSpec, mode: Mode, weights: ExplorationWeights) -> ScriptedController:
+    def make(
+        map_spec: MapSpec, mode: Mode, weights: ExplorationWeights, config: Any = None
+    ) -> ScriptedController:
         made = ScriptedController(
             map_spec, mode, weights, scripted if not console.controllers else later()
         )

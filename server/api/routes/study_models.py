@@ -20,7 +20,6 @@ from server.study.records import (
     TrialNotFoundError,
     TrialRecord,
 )
-from server.study.runner import policy_warnings
 
 __all__ = [
     "ERRORS",
@@ -197,7 +196,7 @@ def study_out(record: StudyRecord, created: bool = False) -> StudyOut:
             "per_trial": list(study.spec.questionnaires.per_trial),
             "per_participant": list(study.spec.questionnaires.per_participant),
         },
-        warnings=[*study.warnings, *policy_warnings(study)],
+        warnings=list(study.warnings),
         created=created,
     )
 

@@ -84,7 +84,7 @@ def flat_index(s: Situation) -> int:
 
 def flat_allowed(s: Situation, *, shield: bool) -> tuple[Node, ...]:
     """The same rules as MAXQ's, on one level."""
-    if s.can_ask and s.stuck:
+    if s.may_ask(s.root_kind) and s.stuck:
         return (Task.HUMAN_ROOT,)
     out: list[Node] = []
     nav = s.nav_for(s.candidate)
@@ -96,7 +96,7 @@ def flat_allowed(s: Situation, *, shield: bool) -> tuple[Node, ...]:
     if s.candidate and s.adjacent and s.certainty == 2:
         out.append(Primitive.TAG)
     out.append(Primitive.EXIT)
-    if s.can_ask and (
+    if s.may_ask(s.root_kind) and (
         (not s.candidate and s.ambiguous) or (s.candidate and s.adjacent and s.certainty == 1)
     ):
         out.append(Task.HUMAN_ROOT)

@@ -10,6 +10,7 @@ explore.
 
 from __future__ import annotations
 
+from server.deliberation.decisions import PromptKind
 from server.deliberation.maxq.hierarchy import Node, Primitive, Task
 from server.deliberation.situation import NavState, RelDir, Situation
 
@@ -57,11 +58,11 @@ class FrontierBrain:
         del shield
         self.identifying = s.candidate
         node: Node
-        if s.can_ask and s.stuck:
+        if s.may_ask(PromptKind.TAKEOVER) and s.stuck:
             node = Task.HUMAN_NAVIGATE
         elif s.candidate and s.adjacent and s.certainty == 2:
             node = Primitive.TAG
-        elif s.candidate and s.adjacent and s.certainty == 1 and s.can_ask:
+        elif s.candidate and s.adjacent and s.certainty == 1 and s.may_ask(PromptKind.VICTIM):
             node = Task.HUMAN_IDENTIFY
         elif s.candidate and s.identify_moves:
             node = follow(s.identify_nav)

@@ -18,6 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Unpack
 
+from server.deliberation.decisions import PromptKind
 from server.deliberation.maxq.hierarchy import (
     TASK_STATES,
     Node,
@@ -81,7 +82,9 @@ def allowed_children(
         # A subtask cannot start in one of its terminal states (Dietterich 2000): Explore
         # ends when a candidate appears, Identify when none is left.
         out.append(Task.IDENTIFY if s.candidate else Task.EXPLORE)
-        if s.can_ask and (s.ambiguous or (s.candidate and s.adjacent and s.certainty == 1)):
+        if s.may_ask(s.root_kind) and (
+            s.ambiguous or (s.candidate and s.adjacent and s.certainty == 1)
+        ):
             out.append(Task.HUMAN_ROOT)
     elif task is Task.EXPLORE:
         out.append(Primitive.EXIT)
@@ -89,21 +92,21 @@ def allowed_children(
             out.append(Task.NAVIGATE)
         # The robot asks for a direction only when its own choice is a toss-up (the two
         # best regions within `ambiguity` of each other); whether it pays to ask is learned.
-        if s.can_ask and s.interest_left and s.ambiguous and not s.candidate:
+        if s.may_ask(PromptKind.DIRECTION) and s.interest_left and s.ambiguous and not s.candidate:
             out.append(Task.HUMAN_EXPLORE)
     elif task is Task.IDENTIFY:
         if s.adjacent and s.certainty == 2:
             out.append(Primitive.TAG)
         if s.identify_moves and not s.adjacent:
             out.append(Task.NAVIGATE)
-        if s.can_ask and s.adjacent and s.certainty == 1:
+        if s.may_ask(PromptKind.VICTIM) and s.adjacent and s.certainty == 1:
             out.append(Task.HUMAN_IDENTIFY)
     elif task is Task.NAVIGATE:
         nav: NavState = s.nav_for(identifying)
-        if s.can_ask and s.stuck:
+        if s.may_ask(PromptKind.TAKEOVER) and s.stuck:
             return (Task.HUMAN_NAVIGATE,)
         out.extend(shielded_moves(nav, shield=shield))
-        if s.can_ask:
+        if s.may_ask(PromptKind.TAKEOVER):
             out.append(Task.HUMAN_NAVIGATE)
     return tuple(out)
 

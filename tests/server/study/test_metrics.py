@@ -11,6 +11,7 @@ from typing import Any
 
 import pytest
 
+import server.trial_events  # noqa: F401  (the trial events' bodies: BODIES knows them)
 from server.api.protocol import SERVER_MESSAGE
 from server.events import EventBody
 from server.recording import StoredItem

@@ -8,6 +8,7 @@ import dataclasses
 
 import pytest
 
+import server.trial_events  # noqa: F401  (the trial events' bodies, for HandLog)
 import sim
 from server.recording import StoredItem
 from server.study.metrics import EventLogError, GroundTruth, Handover, trial_metrics
@@ -175,3 +176,24 @@ def test_bad_settings_are_refused() -> None:
         trial_metrics(items, TRUTH, cell_m=0.0)
     with pytest.raises(ValueError, match="tolerance_cells"):
         trial_metrics(items, TRUTH, cell_m=1.0, tolerance_cells=-1)
+
+
+def test_the_trial_clock_runs_from_start_to_end_not_from_the_session() -> None:
+    log = started()
+    log.map(1.0, (1, 1, "open_visited"))  # sensed while waiting for Start: it counts
+    log.event(30.0, "trial_started", by=OP, mode="semi_auto", time_limit_s=None)
+    log.move(31.0, "forward", "done", by="controller")
+    summary = {
+        "elapsed_s": 10.0, "coverage": None, "victims_found": 0, "victims_in_scene": None,
+        "tags": 0, "false_tags": None, "collisions": 0, "handovers": 0, "moves": 1,
+        "operator_moves": 0, "prompts": 0, "answers": 0,
+    }  # fmt: skip
+    log.event(40.0, "trial_ended", reason="time_limit", by=None, summary=summary)
+    log.move(41.0, "forward", "collided", by="operator")  # after End: not the trial's
+    log.event(42.0, "session_ended", reason="reset")
+    metrics = trial_metrics(log.items, TRUTH, cell_m=1.0)
+    assert metrics.complete and metrics.end_reason == "time_limit"
+    assert metrics.total_time_s == 10.0
+    assert sum(metrics.driving_time_s.values()) == 10.0  # the 30 s of waiting take none
+    assert metrics.measures()["collisions"] == 0
+    assert metrics.explored_cells >= 1

@@ -128,5 +128,5 @@ def test_the_metrics_of_a_recorded_session_agree_with_the_runtime(tmp_path: Path
     assert [p.kind for p in metrics.prompts] == ["takeover", "victim", "direction"]
     assert all(p.response_time_s is not None and p.response_time_s >= 0.02 for p in metrics.prompts)
     assert metrics.driving_time_s["waiting_for_operator"] >= 0.06
-    assert metrics.complete and metrics.end_reason == "the robot left the scene: done"
+    assert metrics.complete and metrics.end_reason == "robot_done"  # the trial_ended's
     assert sum(metrics.driving_time_s.values()) == pytest.approx(m["total_time_s"])

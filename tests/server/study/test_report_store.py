@@ -74,6 +74,7 @@ def run_study(tmp_path: Path) -> Path:
                 c.store.enrol("asked", who)
                 for _ in range(2):
                     trial = await c.runner.start_next(c.experimenter, "asked", who)
+                    await c.press_start()
 
                     async def over(trial_id: int = trial.id) -> Any:
                         got = await asyncio.to_thread(c.store.trial, "asked", trial_id)

@@ -20,7 +20,7 @@ import pytest
 
 from server.app import build
 from server.control import Client, Role
-from server.deliberation.decisions import Mode
+from server.deliberation.decisions import Mode, PromptKind
 from server.errors import ConsoleError
 from server.recording import SessionStore, open_for_reading
 from server.robots import load_scene
@@ -60,6 +60,10 @@ class Live:
     store: StudyStore
     database: Path
     experimenter: Client
+
+    async def press_start(self) -> None:
+        """Start the console's trial, as the operator or the experimenter would."""
+        await self.runtime.trials.start(self.experimenter)
 
     def sessions(self) -> list[Any]:
         with open_for_reading(self.database) as connection:
@@ -184,6 +188,9 @@ def test_the_time_limit_ends_a_trial_and_a_scene_switched_by_hand_interrupts_one
             c.store.load_file(study_file)
             c.store.enrol("short", "P01")
             first = await c.runner.start_next(c.experimenter, "short", "P01")
+            await asyncio.sleep(0.7)  # longer than the limit: it runs from Start, not before
+            assert c.store.trial("short", first.id).status == "running"
+            await c.press_start()
 
             async def stopped() -> Any:
                 """The trial, once it is over and its session too."""
@@ -206,5 +213,45 @@ def test_the_time_limit_ends_a_trial_and_a_scene_switched_by_hand_interrupts_one
             assert trial.status == "interrupted" and "scene B start 0" in (trial.note or "")
             again = await asyncio.to_thread(c.store.repeat_trial, "short", second.id)
             assert (again.attempt, again.status) == (2, "planned")
+
+    run(main())
+
+
+POLICY = SHORT.replace('name = "short"', 'name = "policy"').replace(
+    "[conditions.semi_auto]\n",
+    "[conditions.semi_auto]\nprompts = { ask = ['victim'], stuck_after = 3, tag_above = 0.8 }\n",
+)
+
+
+def test_a_trial_runs_with_its_conditions_prompt_policy_and_end_puts_the_consoles_back(
+    tmp_path: Path,
+) -> None:
+    study_file = tmp_path / "policy.toml"
+    study_file.write_text(POLICY)
+
+    async def main() -> None:
+        async with live(tmp_path) as c:
+            c.store.load_file(study_file)
+            c.store.enrol("policy", "P01")
+            seen = []
+            for _ in range(2):
+                trial = await c.runner.start_next(c.experimenter, "policy", "P01")
+                await c.press_start()
+                config = c.runtime.controller.config
+                seen.append((trial.condition, config.ask, config.stuck_after))
+                if trial.condition == "semi_auto":
+                    assert config.victims.tag_above == 0.8
+                await until(
+                    "the time limit to end the trial",
+                    lambda t=trial.id: asyncio.to_thread(
+                        lambda: c.store.trial("policy", t).status != "running"
+                    ),
+                )
+                assert c.runtime.controller_config is None
+                assert c.runtime.controller.config.ask == frozenset(PromptKind)
+            assert sorted(seen, key=lambda s: s[0]) == [
+                ("semi_auto", frozenset({PromptKind.VICTIM}), 3),
+                ("teleop", frozenset(), 2),
+            ]
 
     run(main())

@@ -130,7 +130,7 @@ def test_a_simulated_study_records_every_trial_as_its_plan_says(
                 assert 60.0 <= m["total_time_s"] <= 61.0
                 assert m["time_operator_driving_s"] == pytest.approx(m["total_time_s"])
             else:
-                assert trial.metrics.end_reason.startswith("the robot left the scene")
+                assert trial.metrics.end_reason == "robot_done"  # the trial_ended's reason
                 assert m["explored_percent"] == 100.0 and m["prompts"] >= 1
                 answered = [p for p in trial.metrics.prompts if p.outcome == "answered"]
                 assert answered and all(p.response_time_s and p.response_time_s > 0.1
