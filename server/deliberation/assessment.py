@@ -51,10 +51,12 @@ class Assessment:
         cand, plan = self.victims.active(pose, mode)
         return self.plan_explore(pose) if cand is None else plan
 
-    def situation(self, pose: Pose, mode: Mode, *, can_ask: bool) -> tuple[Situation, Plan | None]:
+    def situation(
+        self, pose: Pose, mode: Mode, *, can_ask: bool, direction_open: bool = False
+    ) -> tuple[Situation, Plan | None]:
         """The situation at ``pose`` in ``mode``, and the plan it follows: towards the
         candidate when there is one, else towards the exploration target. ``can_ask``: a
-        prompt may go to the operator now."""
+        prompt may go to the operator now; ``direction_open``: a direction prompt is open."""
         self.exploration.new_target = False
         cand, identify_plan = self.victims.active(pose, mode)
         self.victims.candidate = cand
@@ -65,6 +67,21 @@ class Assessment:
             adjacent = cand.cell == pose.ahead()
         else:
             certainty, adjacent = 0, False
+        # The paper's level-2 HC of NUR: the robot cannot tell the way itself. Asked once
+        # per toss-up: again only after the robot entered a new cell.
+        visited = int(self.belief.visited.sum())
+        ask_direction = (
+            self.config.ask_direction_on_tie
+            and mode is Mode.SEMI_AUTO
+            and can_ask
+            and cand is None
+            and not direction_open
+            and self.exploration.new_target
+            and self.exploration.ambiguous
+            and visited != self.exploration.direction_asked_at
+        )
+        if ask_direction:
+            self.exploration.direction_asked_at = visited
         situation = Situation(
             candidate=cand is not None,
             adjacent=adjacent,
@@ -78,5 +95,7 @@ class Assessment:
             identify_moves=identify_plan is not None and bool(identify_plan.actions),
             can_ask=can_ask,
             stuck=stuck,
+            ask_direction=ask_direction,
+            direction_open=direction_open,
         )
         return situation, identify_plan if cand is not None else explore_plan

@@ -137,8 +137,13 @@ class Controller:
 
     @property
     def pending_prompt(self) -> Prompt | None:
-        """The prompt waiting for the operator's answer, if any."""
+        """The oldest prompt waiting for the operator's answer, if any."""
         return self._desk.open_prompt
+
+    @property
+    def open_prompts(self) -> tuple[Prompt, ...]:
+        """Every prompt waiting for its answer, oldest first (parked ones too)."""
+        return self._desk.open_prompts
 
     @property
     def operator_driving(self) -> bool:
@@ -217,8 +222,9 @@ class Controller:
         for _ in range(100):
             # One question at a time: after a prompt, the robot moves before it asks again.
             can_ask = self._mode is Mode.SEMI_AUTO and not self._asked
+            asking = self._desk.is_open(PromptKind.DIRECTION)
             situation, self.plan = self._assessment.situation(
-                self.pose, self._mode, can_ask=can_ask
+                self.pose, self._mode, can_ask=can_ask, direction_open=asking
             )
             node = self.brain.choose(situation, shield=shield)
             decision = self._enact(node, situation)
@@ -248,7 +254,6 @@ class Controller:
         return f"towards {what} {cell} (next cell {nav.direction.name.lower()})"
 
     def _ask(self, kind: PromptKind) -> Prompt:
-        self._go(Phase.ASKING, "decide")
         prompt = self._desk.ask(
             kind,
             candidate=self.victims.candidate,
@@ -257,7 +262,12 @@ class Controller:
             stuck=self._log.stuck,
             utility=self.exploration.utility,
             pose=self.pose,
+            park=self.config.prompt_wait == "park",
         )
+        if not prompt.parked:
+            self._go(Phase.ASKING, "decide")
+        elif prompt.kind is PromptKind.VICTIM and prompt.cell is not None:
+            self.victims.park(prompt.cell)  # set aside till the answer; the robot goes on
         self._asked = True
         self.score.give(self.config.rewards.human_cost, 0)
         self._emit("prompt", {"id": prompt.id, "kind": prompt.kind.value})
@@ -343,25 +353,25 @@ class Controller:
         """The operator's answer to the open prompt ``prompt_id``: an ``AnswerError``
         (``UnknownPromptError``, ``PromptClosedError``, ``InvalidAnswerError``) says why it
         is refused; nothing changed then."""
-        if self._phase is not Phase.ASKING and self._desk.open_prompt is not None:
+        if self.done and self._desk.open_prompt is not None:
             raise PhaseError(f"answer to prompt {prompt_id}: the run is over")
         prompt, response = self._desk.take_answer(prompt_id, response)
+        taken = response is PromptResponse.TAKE_CONTROL
+        if not prompt.parked and not taken:
+            self._go(Phase.READY, "answer")  # a parked one: the robot went on without it
         if prompt.kind is PromptKind.VICTIM:
-            self._go(Phase.READY, "answer")
             assert prompt.cell is not None
             if response is PromptResponse.TAG:
                 self._tag(by_operator=True, cell=prompt.cell)
             else:
                 self.victims.reject(prompt.cell)
         elif prompt.kind is PromptKind.DIRECTION:
-            self._go(Phase.READY, "answer")
             self.exploration.operator_direction = response.heading
             self.exploration.target = None
-        elif response is PromptResponse.TAKE_CONTROL:
+        elif taken:
             self._go(Phase.OPERATOR_DRIVING, "answer")
             self._emit("takeover", {})
         else:
-            self._go(Phase.READY, "answer")
             self._log.stuck = 0  # the operator says: try again yourself
 
     def suggestion(self) -> Action | None:
@@ -379,8 +389,7 @@ class Controller:
         return cand.cell if cand is not None else self.target
 
     def operator_tag(self) -> Tag | None:
-        """The operator tags the cell the robot faces (teleop); ``None`` if it is already
-        tagged or lies beyond the map."""
+        """The operator tags the cell ahead (teleop); ``None``: tagged already, or off the map."""
         return None if self.pose is None else self.victims.operator_tag(self.pose)
 
     def _emit(self, kind: str, details: dict[str, Any]) -> None:

@@ -80,7 +80,9 @@ class Prompt:
 
     ``id`` is unique within one controller; ``p`` the victim probability (victim prompts);
     ``thermal_crop`` the thermal image (kelvin) the robot judged by; ``options`` the answers
-    accepted.
+    accepted. ``parked``: the robot does not wait for the answer — it goes on with other
+    work (a victim's cell is set aside, exploration continues) and applies the answer when
+    it comes (``ControllerConfig.prompt_wait = "park"``); otherwise it waits.
     """
 
     id: int
@@ -89,6 +91,7 @@ class Prompt:
     cell: tuple[int, int] | None = None
     p: float | None = None
     thermal_crop: np.ndarray | None = field(default=None, repr=False)
+    parked: bool = False
 
     @property
     def options(self) -> tuple[PromptResponse, ...]:

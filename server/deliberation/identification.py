@@ -89,6 +89,13 @@ class Identification:
         self.tagged.append(tag)
         return tag, new
 
+    def park(self, cell: Cell) -> None:
+        """The operator is asked about ``cell`` and the robot goes on: it is no candidate
+        until the answer (a tag or a reject) settles it."""
+        self.tracker.decide(cell, "parked")
+        if self.candidate is not None and self.candidate.cell == cell:
+            self.candidate = None
+
     def reject(self, cell: Cell) -> None:
         """The operator says no victim lies at ``cell``."""
         self.tracker.decide(cell, "rejected")

@@ -1,13 +1,16 @@
 """The prompts one controller asks (HC requests): what each says, and the book of them.
 
-``PromptDesk`` asks them (``ask``), holds the prompt that is open, at most one, and the ids
-of those answered or withdrawn; ``take_answer`` is the one place where an answer is checked
+``PromptDesk`` asks them (``ask``), holds the prompts that are open — one the robot waits
+for at most, besides any number of parked ones (``Prompt.parked``: the robot went on) — and
+the ids of those answered or withdrawn; ``take_answer`` is the one place where an answer is checked
 — the prompt must be the open one, the response one its kind accepts — before anything acts
 on it. The runtime relies on it and checks nothing itself. ``victim_prompt``,
 ``takeover_prompt`` and ``direction_prompt`` word the three kinds.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 
@@ -43,18 +46,33 @@ def prompt_kind(node: Task, *, adjacent: bool) -> PromptKind:
 
 
 class PromptDesk:
-    """The prompts of one controller: numbered from 1, at most one open, each answered once."""
+    """The prompts of one controller: numbered from 1, each answered once; open at a time,
+    one the robot waits for at most, and any number of parked ones."""
 
     def __init__(self) -> None:
         self.asked = 0
         """Prompts asked so far (HC requests); the last one's id."""
-        self._open: Prompt | None = None
+        self._open: dict[int, Prompt] = {}
         self._closed: set[int] = set()
 
     @property
     def open_prompt(self) -> Prompt | None:
-        """The prompt waiting for its answer, if any."""
-        return self._open
+        """The oldest prompt waiting for its answer, if any."""
+        return next(iter(self._open.values()), None)
+
+    @property
+    def open_prompts(self) -> tuple[Prompt, ...]:
+        """Every prompt waiting for its answer, oldest first (the operator's queue)."""
+        return tuple(self._open.values())
+
+    @property
+    def waiting(self) -> Prompt | None:
+        """The open prompt the robot waits for (not parked), if any."""
+        return next((p for p in self._open.values() if not p.parked), None)
+
+    def is_open(self, kind: PromptKind) -> bool:
+        """Whether a prompt of ``kind`` waits for its answer."""
+        return any(p.kind is kind for p in self._open.values())
 
     def ask(
         self,
@@ -66,10 +84,12 @@ class PromptDesk:
         stuck: int,
         utility: ExplorationUtility | None,
         pose: Pose | None,
+        park: bool = False,
     ) -> Prompt:
         """Open the next prompt of ``kind``, worded from what the robot knows: about the
         ``candidate`` (a victim prompt needs one; without it the robot asks for a
-        direction), the ``stuck`` moves, the region ``utility``."""
+        direction), the ``stuck`` moves, the region ``utility``. ``park``: a victim or
+        direction prompt is parked (a take-over never is: the robot is stuck)."""
         self.asked += 1
         if kind is PromptKind.VICTIM and candidate is not None:
             prompt = victim_prompt(self.asked, candidate, params, thermal_k)
@@ -77,26 +97,30 @@ class PromptDesk:
             prompt = takeover_prompt(self.asked, stuck, pose)
         else:
             prompt = direction_prompt(self.asked, utility, pose)
+        if park and prompt.kind is not PromptKind.TAKEOVER:
+            prompt = dataclasses.replace(prompt, parked=True)
         self.open(prompt)
         return prompt
 
     def open(self, prompt: Prompt) -> None:
-        """Ask ``prompt``: it is open until answered or withdrawn."""
-        if self._open is not None:
+        """Ask ``prompt``: it is open until answered or withdrawn. Beside a prompt the robot
+        waits for, nothing opens (one question at a time); beside parked ones, anything."""
+        waiting = self.waiting
+        if waiting is not None:
             raise PhaseError(
-                f"prompt {prompt.id} cannot open: prompt {self._open.id} is still open "
+                f"prompt {prompt.id} cannot open: prompt {waiting.id} is still open "
                 "(one question at a time)"
             )
-        if prompt.id in self._closed:
-            raise PhaseError(f"prompt {prompt.id} cannot open again: it was closed")
-        self._open = prompt
+        if prompt.id in self._closed or prompt.id in self._open:
+            raise PhaseError(f"prompt {prompt.id} cannot open again: it was asked already")
+        self._open[prompt.id] = prompt
 
     def withdraw(self) -> Prompt | None:
-        """Close the open prompt unanswered (nobody is asked any more); the prompt, if any."""
-        prompt, self._open = self._open, None
-        if prompt is not None:
-            self._closed.add(prompt.id)
-        return prompt
+        """Close every open prompt unanswered (nobody is asked any more); the oldest, if any."""
+        first = self.open_prompt
+        self._closed.update(self._open)
+        self._open.clear()
+        return first
 
     def take_answer(
         self, prompt_id: int, response: PromptResponse | str
@@ -107,14 +131,21 @@ class PromptDesk:
         no such prompt is open; ``InvalidAnswerError``: ``response`` is no answer, or not one
         this prompt's kind accepts (the prompt stays open).
         """
-        prompt = self._open
-        if prompt is None or prompt.id != prompt_id:
+        prompt = self._open.get(prompt_id)
+        if prompt is None:
             if prompt_id in self._closed:
                 raise PromptClosedError(
                     f"prompt {prompt_id} is already closed (answered or withdrawn); "
                     "a prompt is answered once"
                 )
-            open_id = f"prompt {prompt.id} is open" if prompt else "no prompt is open"
+            ids = ", ".join(str(i) for i in self._open)
+            open_id = (
+                "no prompt is open"
+                if not ids
+                else f"prompt {ids} is open"
+                if len(self._open) == 1
+                else f"prompts {ids} are open"
+            )
             raise UnknownPromptError(f"no prompt {prompt_id}: {open_id}")
         options = ", ".join(o.value for o in prompt.options)
         try:
@@ -129,7 +160,7 @@ class PromptDesk:
                 f"prompt {prompt_id} ({prompt.kind.value}) does not take {answer.value!r}; "
                 f"it takes one of: {options}"
             )
-        self._open = None
+        del self._open[prompt_id]
         self._closed.add(prompt_id)
         return prompt, answer
 

@@ -118,7 +118,10 @@ class Situation:
     state towards the exploration target / the candidate; ``explore_new_target``: the last
     exploration target was reached (or given up) and a new one chosen at this decision.
     ``can_ask``: prompts may go to an operator (semi_auto); ``must_ask``: the rules hand
-    this decision to the operator (stuck in semi_auto).
+    this decision to the operator (stuck in semi_auto). ``ask_direction``: the new target's
+    two best regions are a toss-up and the rules hand the direction to the operator
+    (``ControllerConfig.ask_direction_on_tie``); ``direction_open``: a direction prompt
+    waits for its answer already (parked), so none is asked again.
     """
 
     candidate: bool
@@ -135,6 +138,8 @@ class Situation:
     """The plan to face the candidate has a move to make."""
     can_ask: bool
     stuck: bool
+    ask_direction: bool = False
+    direction_open: bool = False
 
     def nav_for(self, identifying: bool) -> NavState:
         """Navigate's state for the parent that called it."""

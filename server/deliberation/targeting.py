@@ -57,7 +57,9 @@ class ExplorationState:
     them where it stood, or could not reach them); ``operator_direction``: the region the
     operator chose, followed at the next choice; ``utility``: the region utilities of the
     last choice (eq. 7); ``ambiguous``: its two best regions were within the picker's
-    ambiguity of each other; ``new_target``: a new target was chosen at this decision.
+    ambiguity of each other; ``new_target``: a new target was chosen at this decision;
+    ``direction_asked_at``: how many cells the robot had visited when a toss-up was last
+    handed to the operator (asked again only after it entered a new cell).
     """
 
     weights: ExplorationWeights
@@ -67,6 +69,7 @@ class ExplorationState:
     utility: ExplorationUtility | None = None
     ambiguous: bool = False
     new_target: bool = False
+    direction_asked_at: int = -1
 
     def reweigh(self, weights: ExplorationWeights) -> None:
         """The operator's new weights; the target is chosen again with them."""
@@ -223,10 +226,11 @@ class DirectionPicker:
         """A new target: in D_E's region (or the operator's), then, for ``"biased"``, the
         nearest cell unless D_E decides, and the most isolated of the nearest first."""
         chosen = state.operator_direction
-        # ``Heading.N`` is 0, so an operator's north gives way to D_E here (while it still
-        # counts as chosen below), and D_E north prefers no region among the nearest cells:
-        # quirks of the rule as it was measured, kept until it is measured again.
-        direction = chosen or utility.direction
+        # An operator's north is followed (``Heading.N`` is 0: ``chosen or …`` ignored it,
+        # and the robot asked again and again). D_E north prefers no region among the
+        # nearest cells below: a quirk of the rule as it was measured, kept until it is
+        # measured again.
+        direction = chosen if chosen is not None else utility.direction
         plan = None
         if direction is not None:
             plan = plan_toward_region(

@@ -198,8 +198,9 @@ class VictimTracker:
         return call(candidate.adjacent_p, self.params)
 
     def decide(self, cell: Cell, how: str) -> None:
-        """Close a candidate: ``"tagged"``, ``"rejected"`` or ``"dismissed"``."""
-        if how not in ("tagged", "rejected", "dismissed"):
-            raise ValueError(f"how = {how!r}: expected tagged, rejected or dismissed")
+        """Close a candidate: ``"tagged"``, ``"rejected"``, ``"dismissed"``, or ``"parked"``
+        (the operator is asked and the robot goes on; the answer decides it again)."""
+        if how not in ("tagged", "rejected", "dismissed", "parked"):
+            raise ValueError(f"how = {how!r}: expected tagged, rejected, dismissed or parked")
         self.candidates.pop(cell, None)
         self.decided[cell] = how

@@ -81,15 +81,20 @@ def allowed_children(
         # A subtask cannot start in one of its terminal states (Dietterich 2000): Explore
         # ends when a candidate appears, Identify when none is left.
         out.append(Task.IDENTIFY if s.candidate else Task.EXPLORE)
-        if s.can_ask and (s.ambiguous or (s.candidate and s.adjacent and s.certainty == 1)):
+        toss_up = s.ambiguous and not s.direction_open and not s.ask_direction
+        if s.can_ask and (toss_up or (s.candidate and s.adjacent and s.certainty == 1)):
             out.append(Task.HUMAN_ROOT)
     elif task is Task.EXPLORE:
         out.append(Primitive.EXIT)
         if s.explore_moves and not s.candidate:
             out.append(Task.NAVIGATE)
         # The robot asks for a direction only when its own choice is a toss-up (the two
-        # best regions within `ambiguity` of each other); whether it pays to ask is learned.
-        if s.can_ask and s.interest_left and s.ambiguous and not s.candidate:
+        # best regions within `ambiguity` of each other); whether it pays to ask is learned,
+        # unless the rules hand a toss-up to the operator (`ask_direction`).
+        asking = s.can_ask and s.interest_left and not s.candidate and not s.direction_open
+        if asking and s.ask_direction:
+            return (Task.HUMAN_EXPLORE,)
+        if asking and s.ambiguous:
             out.append(Task.HUMAN_EXPLORE)
     elif task is Task.IDENTIFY:
         if s.adjacent and s.certainty == 2:
