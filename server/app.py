@@ -19,6 +19,7 @@ from robot_bridge.driver import RobotDriver
 from robot_bridge.types import MapSpec
 from server.deliberation.baselines.nearest_frontier import FrontierBrain
 from server.deliberation.cells import CellBelief
+from server.deliberation.config import ControllerConfig
 from server.deliberation.controller import Brain, Controller
 from server.deliberation.decisions import Mode
 from server.deliberation.exploration import ExplorationWeights
@@ -69,6 +70,8 @@ class App:
             weights=weights,
             brain=brain,
             picker=NearestFrontierPicker() if settings.brain == "frontier" else DirectionPicker(),
+            # The console's operator is asked for a direction when the robot's is a toss-up.
+            config=ControllerConfig(prompt_wait=settings.prompt_wait, ask_direction_on_tie=True),
             seed=settings.seed,
         )
 
@@ -84,6 +87,7 @@ class App:
             video_hz=settings.video_hz if settings.cameras else 0.0,
             autostart=settings.autostart,
             trial_time_limit_s=settings.trial_time_limit_s,
+            prompt_escalate_s=settings.prompt_escalate_s,
         )
         runtime = Runtime(
             Bridge(self.driver, quiet_s=1.0),

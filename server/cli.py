@@ -112,6 +112,20 @@ def serve(
         float | None,
         typer.Option(help="End each trial this many seconds after Start (default: no limit)."),
     ] = None,
+    prompt_escalate_s: Annotated[
+        float | None,
+        typer.Option(
+            help="Seconds after which an unanswered prompt flashes and notifies again (default 20)."
+        ),
+    ] = None,
+    prompt_wait: Annotated[
+        str | None,
+        typer.Option(
+            help="While a prompt waits: 'wait' (the robot stands, WAITING FOR OPERATOR) or "
+            "'park' (a victim or direction prompt is set aside and the robot explores on; "
+            "default wait)."
+        ),
+    ] = None,
 ) -> None:
     """Run the console: REST + WebSockets (and the viser console's port); Ctrl-C stops it."""
     options = dict(locals())

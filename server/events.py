@@ -14,7 +14,7 @@ from typing import ClassVar
 
 from robot_bridge.types import Action, LinkState, MoveResult, Pose, SensorFrame, VideoFrame
 from server.control import Role
-from server.deliberation.decisions import Mode, Prompt, PromptResponse
+from server.deliberation.decisions import Mode, Prompt, PromptKind, PromptResponse
 from server.trial import TrialStatus
 
 __all__ = [
@@ -38,7 +38,9 @@ __all__ = [
     "MoveFinished",
     "Mover",
     "PromptClosed",
+    "PromptEscalated",
     "PromptOpened",
+    "PromptTimed",
     "ReconnectConfirmed",
     "RobotFault",
     "SessionEnded",
@@ -187,6 +189,38 @@ class PromptClosed(EventBody):
     response: PromptResponse | None
     by: str
     reason: str
+
+
+@dataclass(frozen=True, slots=True)
+class PromptEscalated(EventBody):
+    """A prompt has waited ``age_s`` unanswered, past ``times`` × the escalation time
+    (``--prompt-escalate-s``): the console flashes it and tells the operators again."""
+
+    kind: ClassVar[str] = "prompt_escalated"
+    prompt_id: int
+    prompt_kind: PromptKind
+    age_s: float
+    times: int
+
+
+@dataclass(frozen=True, slots=True)
+class PromptTimed(EventBody):
+    """How long a prompt took, for studies (published as it closes, after
+    ``PromptClosed``): ``opened_at`` and ``closed_at`` on the runtime's clock, ``open_s``
+    between them, ``robot_waited_s`` of it the robot stood waiting for the answer (0 for a
+    ``parked`` prompt: it went on with other work), ``escalations`` how often it was
+    escalated, ``outcome`` ``answered`` or ``withdrawn``."""
+
+    kind: ClassVar[str] = "prompt_timed"
+    prompt_id: int
+    prompt_kind: PromptKind
+    opened_at: float
+    closed_at: float
+    open_s: float
+    robot_waited_s: float
+    parked: bool
+    escalations: int
+    outcome: str
 
 
 @dataclass(frozen=True, slots=True)

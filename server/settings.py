@@ -108,6 +108,14 @@ class Settings(BaseSettings):
     session (a scene reset or switch, another robot) waits for Start in any case."""
     trial_time_limit_s: float | None = Field(default=None, gt=0, allow_inf_nan=False)
     """A trial ends itself this many seconds after Start (``None``: no limit)."""
+    prompt_escalate_s: float = Field(default=20.0, gt=0, allow_inf_nan=False)
+    """A prompt unanswered this many seconds flashes and tells the operators again (and
+    again every as many seconds)."""
+    prompt_wait: Literal["wait", "park"] = "wait"
+    """While a prompt waits: ``wait``, the robot stands (the paper's hand-over; the console
+    shows WAITING FOR OPERATOR and the time); ``park``, a victim or direction prompt is set
+    aside and the robot goes on exploring, the answer applied when it comes (a take-over
+    still waits: the robot is stuck)."""
 
     deadman_s: float = Field(default=0.5, gt=0)
     """Silence of the driving client after which the robot gets an explicit STOP."""

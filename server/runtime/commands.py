@@ -26,7 +26,6 @@ from server.events import (
     MapChanged,
     MapChoice,
     ModeChanged,
-    PromptClosed,
     ReconnectConfirmed,
     StopReason,
     VictimTagged,
@@ -138,16 +137,15 @@ class OperatorCommands:
         rt, state = self._rt, self._state
         rt.control.require_commander(client, "answer a prompt")
         async with rt.lock:
-            prompt = rt.controller.pending_prompt
+            prompt = next((p for p in rt.controller.open_prompts if p.id == prompt_id), None)
             try:
                 rt.controller.answer(prompt_id, response)  # the one check of an answer
             except DeliberationError as error:
                 code = error.code if isinstance(error, AnswerError) else "bad_answer"
                 raise PromptError(str(error), code=code) from error
-            state.open_prompt = None
-            state.closed_prompts.add(prompt_id)
             state.counts["answers"] += 1
-        await rt.bus.publish(PromptClosed(prompt_id, response, client.label, "answered"))
+            # Closed under the lock: the loop must not find it gone and call it withdrawn.
+            await rt.prompts.close(prompt_id, response, client.label, "answered")
         if response is PromptResponse.TAKE_CONTROL:
             rt.trials.count_handover()
         if response is PromptResponse.TAG and prompt is not None and prompt.cell is not None:

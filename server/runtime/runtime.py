@@ -43,8 +43,6 @@ from server.events import (
     ControlChanged,
     DeadmanStop,
     EventBody,
-    PromptClosed,
-    PromptOpened,
     SessionEnded,
     SessionStarted,
     StateSnapshot,
@@ -54,6 +52,7 @@ from server.faults import FaultBoard
 from server.robots import RobotFactory
 from server.runtime.commands import OperatorCommands
 from server.runtime.loop import DeliberationLoop
+from server.runtime.prompt_board import PromptBoard
 from server.runtime.reports import RobotReports
 from server.runtime.sessions import SessionSwitcher
 from server.runtime.snapshot import map_cells, take_snapshot
@@ -123,6 +122,9 @@ class Runtime:
         """What records the events (``add_recorder``), closed after the runtime."""
         self._side_tasks: set[asyncio.Task[Any]] = set()
         self._last_snapshot = 0.0
+        self.prompts = PromptBoard(
+            self.state, self.bus.publish, clock, escalate_s=self.config.prompt_escalate_s
+        )
         self.deliberation = DeliberationLoop(self)
         self.commands = OperatorCommands(self)
         self.sessions = SessionSwitcher(self)
@@ -305,27 +307,13 @@ class Runtime:
         self.state.closed_prompts.clear()
 
     async def sync_prompt(self) -> None:
-        """Publish the controller's prompt when it opens; close ours if it went away."""
-        state = self.state
-        pending = self.controller.pending_prompt
-        if state.open_prompt is not None and pending is not state.open_prompt:
-            await self.close_prompt(None, "withdrawn by the controller")
-        if (
-            pending is not None
-            and state.open_prompt is None
-            and pending.id not in state.closed_prompts
-        ):
-            state.open_prompt = pending
-            state.counts["prompts"] += 1
-            await self.bus.publish(PromptOpened(pending))
-            state.snapshot_due = True
+        """Publish the controller's prompts as they open; close ours that went away."""
+        await self.prompts.sync(self.controller.open_prompts)
 
     async def close_prompt(self, response: PromptResponse | None, reason: str) -> None:
-        """Close the open prompt (if any) on the runtime's behalf, e.g. withdrawn."""
-        prompt, self.state.open_prompt = self.state.open_prompt, None
-        if prompt is not None:
-            self.state.closed_prompts.add(prompt.id)
-            await self.bus.publish(PromptClosed(prompt.id, response, "runtime", reason))
+        """Withdraw every open prompt on the runtime's behalf (``response`` must be None)."""
+        assert response is None, "an answer closes its prompt through commands.answer"
+        await self.prompts.close_all(reason)
 
     async def drop(self, command: TeleopCommand, reason: str) -> None:
         """An operator's step that will not be carried out: counted and published."""
@@ -358,6 +346,7 @@ class Runtime:
             await asyncio.sleep(self.config.tick_s)
             self.bridge.heartbeat()  # this loop is alive; the bridge's deadman covers a hang
             await self.trials.check_time_limit()
+            await self.prompts.tick()
             # The deadman's silence is watched on its own thread (self.deadman_watch).
             if self.clock() - self._last_snapshot >= period:
                 await self.publish_snapshot()

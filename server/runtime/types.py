@@ -33,6 +33,8 @@ class DeliberationController(Protocol):
     @property
     def pending_prompt(self) -> Prompt | None: ...
     @property
+    def open_prompts(self) -> tuple[Prompt, ...]: ...
+    @property
     def operator_driving(self) -> bool: ...
     @property
     def belief(self) -> BeliefMap: ...
@@ -86,6 +88,9 @@ class RuntimeConfig:
     an operator or the experimenter to press Start. Later sessions always wait."""
     trial_time_limit_s: float | None = None
     """A trial ends itself this long after Start (``None``: only End or the robot ends it)."""
+    prompt_escalate_s: float | None = 20.0
+    """A prompt unanswered this long is escalated, and again every as long (``None``: never):
+    the console flashes it and tells the operators again (``server.runtime.prompt_board``)."""
 
 
 @dataclass(frozen=True, slots=True)

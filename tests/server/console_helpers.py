@@ -110,6 +110,10 @@ class ScriptedController:
     def pending_prompt(self) -> Prompt | None:
         return self.desk.open_prompt
 
+    @property
+    def open_prompts(self) -> tuple[Prompt, ...]:
+        return self.desk.open_prompts
+
     def set_mode(self, mode: Mode) -> None:
         self.mode = mode
         if mode is not Mode.SEMI_AUTO:
