@@ -36,7 +36,7 @@ from hri_web.session import ConsoleSession
 from hri_web.upstream import viser_behind_gate
 from server.api.gate import FrontDoor
 from server.bus import Subscription, SubscriptionOverflowError
-from server.events import Event, PromptOpened, SessionStarted
+from server.events import Event, PromptEscalated, PromptOpened, SessionStarted
 from server.runtime import Runtime
 
 __all__ = ["ConsoleRates", "ViserConsole"]
@@ -240,9 +240,17 @@ class ViserConsole:
         self.mirror.reset(scene.width, scene.height, scene.cell_m, runtime.controller.belief.grid)
         snapshot = runtime.snapshot()
         self.mirror.apply(Event(runtime.bus.seq, runtime.clock(), snapshot))
-        if runtime.open_prompt is not None:
-            opened = PromptOpened(runtime.open_prompt)
-            self.mirror.apply(Event(runtime.bus.seq, runtime.clock(), opened))
+        for entry in runtime.prompts.queue:  # each with its age: when it opened
+            opened = PromptOpened(entry.prompt)
+            self.mirror.apply(Event(runtime.bus.seq, entry.opened_at, opened))
+            if entry.escalations:
+                escalated = PromptEscalated(
+                    entry.prompt.id,
+                    entry.prompt.kind,
+                    runtime.clock() - entry.opened_at,
+                    entry.escalations,
+                )
+                self.mirror.apply(Event(runtime.bus.seq, runtime.clock(), escalated))
 
     def _points(self) -> object:
         return self.runtime.controller.belief.points

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from hri_web.panels.prompt_banner import QueuedPrompt
 from hri_web.panels.trial import end_reason_text
 from robot_bridge.types import Pose, SensorFrame, VideoFrame
 from server.deliberation.decisions import Prompt
@@ -31,6 +32,7 @@ from server.events import (
     MapChanged,
     ModeChanged,
     PromptClosed,
+    PromptEscalated,
     PromptOpened,
     SessionEnded,
     SessionStarted,
@@ -73,6 +75,8 @@ class Changes:
     """``(prompt id, response or None, by)`` of the prompt that closed."""
     notices: list[Notice] = field(default_factory=list)
     weights: tuple[float, float, float] | None = None
+    escalated: list[tuple[int, int]] = field(default_factory=list)
+    """``(prompt id, times)`` of each escalation since the last ``take``."""
 
     @property
     def empty(self) -> bool:
@@ -89,6 +93,7 @@ class Changes:
             and self.prompt_closed is None
             and not self.notices
             and self.weights is None
+            and not self.escalated
         )
 
 
@@ -132,6 +137,10 @@ class ConsoleMirror:
             if points is not None:
                 self.points = np.array(points, dtype=np.float32)
             self.prompt: Prompt | None = None
+            self.prompts: dict[int, QueuedPrompt] = {}
+            """The open prompts, oldest first (``prompt`` is the oldest)."""
+            self.now = 0.0
+            """The runtime's time of the newest event (the prompts' ages count on it)."""
             self.session_started = time.monotonic()
             self.session_name = ""
             self._pending = Changes(
@@ -148,6 +157,7 @@ class ConsoleMirror:
         body = event.body
         with self._lock:
             pending = self._pending
+            self.now = max(self.now, event.time)
             if isinstance(body, FrameSensed):
                 self.frame = pending.frame = body.frame
                 self._track(body.frame.pose)
@@ -168,11 +178,21 @@ class ConsoleMirror:
                 self.snapshot = pending.snapshot = body
                 self._track(body.pose)
             elif isinstance(body, PromptOpened):
-                self.prompt = pending.prompt_opened = body.prompt
+                pending.prompt_opened = body.prompt
                 pending.prompt_closed = None
+                self.prompts[body.prompt.id] = QueuedPrompt(body.prompt, event.time)
+                self.prompt = next(iter(self.prompts.values())).prompt
+            elif isinstance(body, PromptEscalated):
+                queued = self.prompts.get(body.prompt_id)
+                if queued is not None:
+                    self.prompts[body.prompt_id] = QueuedPrompt(
+                        queued.prompt, queued.opened_at, body.times
+                    )
+                    pending.escalated.append((body.prompt_id, body.times))
             elif isinstance(body, PromptClosed):
-                if self.prompt is not None and self.prompt.id == body.prompt_id:
-                    self.prompt = None
+                self.prompts.pop(body.prompt_id, None)
+                first = next(iter(self.prompts.values()), None)
+                self.prompt = None if first is None else first.prompt
                 if pending.prompt_opened is not None and pending.prompt_opened.id == body.prompt_id:
                     pending.prompt_opened = None
                 pending.prompt_closed = (
@@ -205,6 +225,11 @@ class ConsoleMirror:
             changes, self._pending = self._pending, Changes()
             self.ready.clear()
         return changes
+
+    def prompt_queue(self) -> tuple[tuple[QueuedPrompt, ...], float]:
+        """The open prompts, oldest first, and the runtime's time now."""
+        with self._lock:
+            return tuple(self.prompts.values()), self.now
 
     def whole(self) -> Changes:
         """The whole picture, for a view that starts now."""

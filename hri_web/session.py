@@ -68,7 +68,9 @@ class TabViews:
         self.alert = AlertPanel(gui, tab, may_answer=role.may_drive)
         # Then the trial: why the robot stands still before Start, and the summary after End.
         self.trial = TrialPanel(gui, tab, may_run=role.may_drive, order=0.5)
-        self.prompt = PromptPanel(gui, tab.answer, may_answer=role.may_drive)
+        self.prompt = PromptPanel(
+            gui, tab.answer, may_answer=role.may_drive, notify=tab.notify, run_js=tab.run_js
+        )
         gui.add_markdown(f"You are **{markdown_text(tab.label)}**")
         self.control = controls(gui)
         with gui.add_folder("Status", order=2):
@@ -188,18 +190,12 @@ class TabView:
                 views.map.apply_points(backlog.points)
         if changes.prompt_closed is not None:
             prompt_id, response, by = changes.prompt_closed
-            if views.prompt.prompt is not None and views.prompt.prompt.id == prompt_id:
-                views.prompt.closed(prompt_id)
-                views.map.apply_prompt(None)
-                what = f"answered {response} by {by}" if response else "withdrawn"
-                self.notify(f"Prompt {prompt_id} closed", what, "gray")
-        if changes.prompt_opened is not None:
-            views.prompt.open(changes.prompt_opened)
-            views.map.apply_prompt(changes.prompt_opened)
-            if not first:
-                self.notify(
-                    f"Prompt {changes.prompt_opened.id}", changes.prompt_opened.reason, "yellow"
-                )
+            what = f"answered {response} by {by}" if response else "withdrawn"
+            self.notify(f"Prompt {prompt_id} closed", what, "gray")
+        shown = views.prompt.prompt
+        views.prompt.render(*mirror.prompt_queue(), first=first, escalated=changes.escalated)
+        if views.prompt.prompt is not shown:
+            views.map.apply_prompt(views.prompt.prompt)
         snapshot = changes.snapshot or views.snapshot
         if changes.snapshot is not None:
             views.snapshot = changes.snapshot
@@ -230,9 +226,13 @@ class TabView:
             self.notify(notice.title, notice.body, notice.color)
         self.renders += 1
 
-    def notify(self, title: str, body: str, color: str = "blue") -> None:
-        """A passing message to this tab only."""
-        self.client.add_notification(
+    def run_js(self, source: str) -> None:
+        """Run ``source`` in this tab's page (viser's GUI sends the same message for plotly)."""
+        self.client._websock_connection.queue_message(RunJavascriptMessage(source=source))
+
+    def notify(self, title: str, body: str, color: str = "blue") -> Any:
+        """A passing message to this tab only; its handle (``remove()`` takes it away)."""
+        return self.client.add_notification(
             title,
             body,
             color=cast(Any, color),
