@@ -19,7 +19,7 @@ from robot_bridge.driver import RobotDriver
 from robot_bridge.types import MapSpec
 from server.deliberation.baselines.nearest_frontier import FrontierBrain
 from server.deliberation.cells import CellBelief
-from server.deliberation.config import ControllerConfig
+from server.deliberation.config import ControllerConfig, PromptPolicy
 from server.deliberation.controller import Brain, Controller
 from server.deliberation.decisions import Mode
 from server.deliberation.exploration import ExplorationWeights
@@ -57,10 +57,10 @@ class App:
         map_spec: MapSpec,
         mode: Mode,
         weights: ExplorationWeights,
-        config: ControllerConfig | None = None,
+        policy: PromptPolicy | None = None,
     ) -> DeliberationController:
         """A fresh controller for ``map_spec``'s extent (the runtime's ``ControllerFactory``);
-        ``config``: a study condition's (default: the console's ``ControllerConfig()``)."""
+        ``policy``: a study condition's prompt policy over the console's settings."""
         settings = self.settings
         brain: Brain | None = None
         if settings.brain == "frontier":
@@ -75,7 +75,10 @@ class App:
             weights=weights,
             brain=brain,
             picker=NearestFrontierPicker() if settings.brain == "frontier" else DirectionPicker(),
-            config=config or ControllerConfig(),
+            # The console's operator is asked for a direction when the robot's is a toss-up.
+            config=(policy or PromptPolicy()).apply(
+                ControllerConfig(prompt_wait=settings.prompt_wait, ask_direction_on_tie=True)
+            ),
             seed=settings.seed,
         )
 
@@ -91,6 +94,7 @@ class App:
             video_hz=settings.video_hz if settings.cameras else 0.0,
             autostart=settings.autostart,
             trial_time_limit_s=settings.trial_time_limit_s,
+            prompt_escalate_s=settings.prompt_escalate_s,
         )
         runtime = Runtime(
             Bridge(self.driver, quiet_s=1.0),

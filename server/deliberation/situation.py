@@ -121,7 +121,10 @@ class Situation:
     ``can_ask``: prompts may go to an operator (semi_auto); ``must_ask``: the rules hand
     this decision to the operator (stuck in semi_auto). ``asks``: the prompt kinds the
     operator is asked at all (a study condition may ask fewer: ``ControllerConfig.ask``);
-    ``may_ask`` combines the two.
+    ``may_ask`` combines the two. ``ask_direction``: the new target's two best regions are
+    a toss-up and the rules hand the direction to the operator
+    (``ControllerConfig.ask_direction_on_tie``); ``direction_open``: a direction prompt
+    waits for its answer already (parked), so none is asked again.
     """
 
     candidate: bool
@@ -139,6 +142,8 @@ class Situation:
     can_ask: bool
     stuck: bool
     asks: frozenset[PromptKind] = frozenset(PromptKind)
+    ask_direction: bool = False
+    direction_open: bool = False
 
     def may_ask(self, kind: PromptKind) -> bool:
         """A prompt of ``kind`` may go to the operator now."""

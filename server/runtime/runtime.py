@@ -34,7 +34,7 @@ from robot_bridge.types import MapSpec
 from server.bus import EventBus, Subscription
 from server.control import Client, ControlAuthority, Deadman, EStopLatch, Role
 from server.deadman_watch import DeadmanWatch
-from server.deliberation.config import ControllerConfig
+from server.deliberation.config import PromptPolicy
 from server.deliberation.decisions import Mode, Prompt, PromptResponse
 from server.deliberation.exploration import ExplorationWeights
 from server.errors import CommandError
@@ -43,8 +43,6 @@ from server.events import (
     ControlChanged,
     DeadmanStop,
     EventBody,
-    PromptClosed,
-    PromptOpened,
     SessionEnded,
     SessionStarted,
     StateSnapshot,
@@ -54,6 +52,7 @@ from server.faults import FaultBoard
 from server.robots import RobotFactory
 from server.runtime.commands import OperatorCommands
 from server.runtime.loop import DeliberationLoop
+from server.runtime.prompt_board import PromptBoard
 from server.runtime.reports import RobotReports
 from server.runtime.sessions import SessionSwitcher
 from server.runtime.snapshot import map_cells, take_snapshot
@@ -92,7 +91,7 @@ class Runtime:
         robots: RobotFactory | None = None,
         viser_port: int | None = None,
         clock: Callable[[], float] = time.monotonic,
-        controller_config: ControllerConfig | None = None,
+        prompt_policy: PromptPolicy | None = None,
     ) -> None:
         self.bridge = bridge
         self.start_index = start
@@ -116,16 +115,19 @@ class Runtime:
         self.weights = weights or ExplorationWeights()
         self.state = SessionState()
         self.closing = False
-        self.controller_config = controller_config
-        """The next sessions' controller settings (a study's prompt policy); None: the app's."""
+        self.prompt_policy = prompt_policy
+        """The next sessions' prompt policy (a study condition's); ``None``: the app's own."""
         self._controller_factory = controller_factory
-        self.controller = controller_factory(self.map_spec, mode, self.weights, controller_config)
+        self.controller = controller_factory(self.map_spec, mode, self.weights, prompt_policy)
         self._tasks: list[asyncio.Task[None]] = []
         self._recorders: list[asyncio.Task[None]] = []
         self.sinks: list[EventSink] = []
         """What records the events (``add_recorder``), closed after the runtime."""
         self._side_tasks: set[asyncio.Task[Any]] = set()
         self._last_snapshot = 0.0
+        self.prompts = PromptBoard(
+            self.state, self.bus.publish, clock, escalate_s=self.config.prompt_escalate_s
+        )
         self.deliberation = DeliberationLoop(self)
         self.commands = OperatorCommands(self)
         self.sessions = SessionSwitcher(self)
@@ -305,32 +307,18 @@ class Runtime:
     def renew_controller(self) -> None:
         """A fresh controller (a new map) for the scene, mode, weights and config now."""
         self.controller = self._controller_factory(
-            self.map_spec, self.mode, self.weights, self.controller_config
+            self.map_spec, self.mode, self.weights, self.prompt_policy
         )
         self.state.closed_prompts.clear()
 
     async def sync_prompt(self) -> None:
-        """Publish the controller's prompt when it opens; close ours if it went away."""
-        state = self.state
-        pending = self.controller.pending_prompt
-        if state.open_prompt is not None and pending is not state.open_prompt:
-            await self.close_prompt(None, "withdrawn by the controller")
-        if (
-            pending is not None
-            and state.open_prompt is None
-            and pending.id not in state.closed_prompts
-        ):
-            state.open_prompt = pending
-            state.counts["prompts"] += 1
-            await self.bus.publish(PromptOpened(pending))
-            state.snapshot_due = True
+        """Publish the controller's prompts as they open; close ours that went away."""
+        await self.prompts.sync(self.controller.open_prompts)
 
     async def close_prompt(self, response: PromptResponse | None, reason: str) -> None:
-        """Close the open prompt (if any) on the runtime's behalf, e.g. withdrawn."""
-        prompt, self.state.open_prompt = self.state.open_prompt, None
-        if prompt is not None:
-            self.state.closed_prompts.add(prompt.id)
-            await self.bus.publish(PromptClosed(prompt.id, response, "runtime", reason))
+        """Withdraw every open prompt on the runtime's behalf (``response`` must be None)."""
+        assert response is None, "an answer closes its prompt through commands.answer"
+        await self.prompts.close_all(reason)
 
     async def drop(self, command: TeleopCommand, reason: str) -> None:
         """An operator's step that will not be carried out: counted and published."""
@@ -363,6 +351,7 @@ class Runtime:
             await asyncio.sleep(self.config.tick_s)
             self.bridge.heartbeat()  # this loop is alive; the bridge's deadman covers a hang
             await self.trials.check_time_limit()
+            await self.prompts.tick()
             # The deadman's silence is watched on its own thread (self.deadman_watch).
             if self.clock() - self._last_snapshot >= period:
                 await self.publish_snapshot()

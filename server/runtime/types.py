@@ -10,7 +10,7 @@ from typing import Any, Protocol
 from robot_bridge.types import Action, MapSpec, MoveResult, SensorFrame
 from server.control import Client
 from server.deliberation.belief import BeliefMap
-from server.deliberation.config import ControllerConfig
+from server.deliberation.config import PromptPolicy
 from server.deliberation.decisions import Decision, Mode, Prompt, PromptResponse, Tag
 from server.deliberation.exploration import ExplorationWeights
 from server.events import Event, LinkReconnected
@@ -34,6 +34,8 @@ class DeliberationController(Protocol):
     @property
     def pending_prompt(self) -> Prompt | None: ...
     @property
+    def open_prompts(self) -> tuple[Prompt, ...]: ...
+    @property
     def operator_driving(self) -> bool: ...
     @property
     def belief(self) -> BeliefMap: ...
@@ -56,10 +58,10 @@ class DeliberationController(Protocol):
 
 
 ControllerFactory = Callable[
-    [MapSpec, Mode, ExplorationWeights, ControllerConfig | None], DeliberationController
+    [MapSpec, Mode, ExplorationWeights, PromptPolicy | None], DeliberationController
 ]
 """Makes a fresh controller for a map's extent, in a mode, with the operator's weights and
-a ``ControllerConfig`` (``None``: the factory's own)."""
+a study condition's ``PromptPolicy`` (``None``: the factory's own)."""
 
 
 class EventSink(Protocol):
@@ -90,6 +92,9 @@ class RuntimeConfig:
     an operator or the experimenter to press Start. Later sessions always wait."""
     trial_time_limit_s: float | None = None
     """A trial ends itself this long after Start (``None``: only End or the robot ends it)."""
+    prompt_escalate_s: float | None = 20.0
+    """A prompt unanswered this long is escalated, and again every as long (``None``: never):
+    the console flashes it and tells the operators again (``server.runtime.prompt_board``)."""
 
 
 @dataclass(frozen=True, slots=True)

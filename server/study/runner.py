@@ -199,7 +199,7 @@ def require_ready(runtime: Runtime) -> None:
 async def prepare_condition(runtime: Runtime, client: Client, condition: Condition) -> None:
     """Set the condition's mode, exploration weights and prompt policy (the session about to
     start takes them: a fresh controller is made with all three)."""
-    runtime.controller_config = condition.controller_config()
+    runtime.prompt_policy = condition.prompt_policy()
     await runtime.commands.set_mode(client, condition.mode)
     await runtime.commands.set_weights(client, condition.weights)
 
@@ -240,7 +240,7 @@ async def stop_trial(runtime: Runtime, client: Client) -> bool:
     if runtime.trials.running:
         await runtime.trials.end(client)
     await runtime.commands.set_mode(client, Mode.TELEOP)
-    runtime.controller_config = None  # the idle session after it: the console's own
+    runtime.prompt_policy = None  # the idle session after it: the console's own
     try:
         await runtime.sessions.reset_scene(client)
     except CommandError as error:

@@ -15,7 +15,7 @@ from everyone else's, and the same ``seed`` gives the same study.
 The practice trial is not run: a simulated operator does not learn from it, and it is
 never analysed. Each trial runs with its condition's mode, weights and prompt policy
 (``ask``, the band of ``p``, ``stuck_after``, ``autonomous_tag_p``: the runtime's
-``controller_config``), as a live trial does.
+``prompt_policy``), as a live trial does.
 """
 
 from __future__ import annotations

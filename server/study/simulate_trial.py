@@ -158,7 +158,7 @@ def _runtime(
         robots=app.robots,
         viser_port=None,
         clock=clock,
-        controller_config=condition.controller_config(),
+        prompt_policy=condition.prompt_policy(),
     )
     recorder = app.recorder
     assert recorder is not None

@@ -7,9 +7,9 @@ controller settings, each scene is loaded, the design is balanced.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
-from server.deliberation.config import ControllerConfig
+from server.deliberation.config import PromptPolicy
 from server.deliberation.decisions import Mode, PromptKind
 from server.deliberation.exploration import ExplorationWeights
 from server.study.design import Design
@@ -37,18 +37,14 @@ class Condition:
     autonomous_tag_p: float
     description: str = ""
 
-    def controller_config(self) -> ControllerConfig:
-        """The console's controller settings with this condition's prompt policy (the
-        runtime's ``controller_config`` for the condition's trials)."""
-        base = ControllerConfig()
-        return replace(
-            base,
+    def prompt_policy(self) -> PromptPolicy:
+        """This condition's prompt policy (the runtime's ``prompt_policy`` for its trials)."""
+        return PromptPolicy(
             ask=self.ask,
+            dismiss_below=self.dismiss_below,
+            tag_above=self.tag_above,
             stuck_after=self.stuck_after,
             autonomous_tag_p=self.autonomous_tag_p,
-            victims=replace(
-                base.victims, dismiss_below=self.dismiss_below, tag_above=self.tag_above
-            ),
         )
 
 

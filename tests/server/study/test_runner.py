@@ -247,7 +247,7 @@ def test_a_trial_runs_with_its_conditions_prompt_policy_and_end_puts_the_console
                         lambda: c.store.trial("policy", t).status != "running"
                     ),
                 )
-                assert c.runtime.controller_config is None
+                assert c.runtime.prompt_policy is None
                 assert c.runtime.controller.config.ask == frozenset(PromptKind)
             assert sorted(seen, key=lambda s: s[0]) == [
                 ("semi_auto", frozenset({PromptKind.VICTIM}), 3),
