@@ -1,13 +1,16 @@
 """``hri-console evaluate``: the paper's evaluation protocol on scene files, with a progress
 bar, a table per scene and case, the paper's statistics and, with ``--json``, every run.
 
-    hri-console evaluate --scenes DIR_OR_FILES... --controller maxq|flat|frontier
+    hri-console evaluate --scenes DIR_OR_FILES... --controller maxq|flat|frontier|...
         [--policy FILE] [--cases all|equal,travel,...] [--repeats 6] [--json out.json]
         [--max-steps 3000] [--seed 0] [--jobs 1] [--weights W_L,W_P,W_Q]
         [--coefficients "l=4,3,2 p=5,4,3,2 q=5,4,3,2 d=3,6,12,24"]
 
-Every input is checked before the first run; a bad one is refused with a message that says
-what and where, and exit code 2. ``server/cli.py`` registers the command.
+``--controller`` takes one controller, several (comma-separated), or ``attribution``: the
+hand rules and the learners on the same runs (``server.lab.attribution``), with a table that
+says what is learned and what is the rule. Every input is checked before the first run; a
+bad one is refused with a message that says what and where, and exit code 2.
+``server/cli.py`` registers the command.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ if TYPE_CHECKING:
     from server.lab.evaluation import EvaluationConfig, RunRecord
     from sim.scene import Scene
 
-__all__ = ["evaluate", "parse_coefficients", "parse_weights"]
+__all__ = ["evaluate", "parse_coefficients", "parse_controllers", "parse_weights"]
 
 _COEFFICIENT_COUNTS = {"l": 3, "p": 4, "q": 4, "d": 4}
 
@@ -138,7 +141,14 @@ def evaluate(
             show_default=False,
         ),
     ] = None,
-    controller: Annotated[str, typer.Option(help="maxq, flat or frontier.")] = "maxq",
+    controller: Annotated[
+        str,
+        typer.Option(
+            help="maxq, flat, frontier, frontier-rule (frontier's brain, MAXQ's target rule) "
+            "or maxq-untrained (all-zero tables); several, comma-separated, or 'attribution' "
+            "for all five on the same runs."
+        ),
+    ] = "maxq",
     policy: Annotated[
         Path | None,
         typer.Option(help="Policy file for maxq and flat (default: the shipped one)."),
@@ -170,13 +180,9 @@ def evaluate(
     from server.app import load_policy, load_scenes
     from server.deliberation.exploration import ExplorationCoefficients
     from server.deliberation.policy import PolicyError
-    from server.evaluate_report import print_summary
-    from server.lab.evaluation import (
-        CONTROLLERS,
-        EvaluationConfig,
-        plan_runs,
-        select_cases,
-    )
+    from server.evaluate_report import print_attribution, print_outcome, print_summary
+    from server.lab.attribution import attribute
+    from server.lab.evaluation import EvaluationConfig, plan_runs, select_cases
     from server.lab.evaluation import evaluate as run_protocol
     from server.lab.evaluation_stats import summarize
     from sim import SceneFormatError
@@ -187,11 +193,7 @@ def evaluate(
         out = Console(soft_wrap=True, width=120)
     err = Console(stderr=True, soft_wrap=True)
     try:
-        if controller not in CONTROLLERS:
-            raise InputError(
-                f"--controller {controller!r}: unknown controller; give one of "
-                + ", ".join(CONTROLLERS)
-            )
+        names = parse_controllers(controller)
         if repeats < 1:
             raise InputError(f"--repeats {repeats}: must be at least 1")
         if max_steps is not None and max_steps < 1:
@@ -211,31 +213,39 @@ def evaluate(
         if json_path is not None and json_path.is_dir():
             raise InputError(f"--json {json_path}: is a directory; give a file name")
         loaded = load_scenes([*(scenes or []), *(more_scenes or [])] or ["A", "B", "C"])
-        config = EvaluationConfig(
-            controller=controller,
-            cases=chosen,
-            repeats=repeats,
-            max_steps=max_steps,
-            seed=seed,
-            coefficients=coefs,
-        )
+        configs = {
+            name: EvaluationConfig(
+                controller=name,  # type: ignore[arg-type]
+                cases=chosen,
+                repeats=repeats,
+                max_steps=max_steps,
+                seed=seed,
+                coefficients=coefs,
+            )
+            for name in names
+        }
         learned: Policy | None = None
         policy_source: str | None = None
-        if config.needs_policy:
+        if any(c.needs_policy for c in configs.values()):
             learned, policy_source = load_policy(policy)
-            learned.brain(controller)  # refuse a policy without this learner's tables
+            for name, config in configs.items():
+                if config.needs_policy:
+                    learned.brain(name)  # refuse a policy without this learner's tables
         elif policy is not None:
-            err.print(f"note: the {controller} controller uses no policy; --policy ignored")
+            err.print(f"note: {', '.join(names)} use(s) no policy; --policy ignored")
     except (InputError, SceneFormatError, PolicyError) as exc:
         raise fail(exc) from None
 
-    specs = plan_runs([s for s, _ in loaded], config)
+    scene_list = [s for s, _ in loaded]
+    specs = plan_runs(scene_list, next(iter(configs.values())))
     out.print(
-        f"Evaluating [bold]{controller}[/] on {len(loaded)} scene(s), "
+        f"Evaluating [bold]{', '.join(names)}[/] on {len(loaded)} scene(s), "
         f"{len(chosen)} case(s) × {repeats} repeat(s): {len(specs)} runs"
+        + (" each, the same runs for every controller" if len(names) > 1 else "")
         + (f" on {jobs} processes" if jobs > 1 else ""),
         highlight=False,
     )
+    records: dict[str, list[RunRecord]] = {}
     with Progress(
         TextColumn("{task.description}"),
         BarColumn(),
@@ -244,28 +254,67 @@ def evaluate(
         console=err,
         transient=True,
     ) as progress:
-        task = progress.add_task("runs", total=len(specs))
+        task = progress.add_task("runs", total=len(specs) * len(names))
 
         def advance(record: RunRecord) -> None:
             progress.update(
                 task,
                 advance=1,
-                description=f"{record.scene} start {record.start} {record.case} "
-                f"#{record.repeat}: {record.steps} steps",
+                description=f"{record.controller}: {record.scene} start {record.start} "
+                f"{record.case} #{record.repeat}: {record.steps} steps",
             )
 
-        records = run_protocol(
-            [s for s, _ in loaded], config, policy=learned, jobs=jobs, progress=advance
-        )
-    summary = summarize(records)
-    print_summary(out, summary, records)
-    if json_path is not None:
+        for name, config in configs.items():
+            records[name] = run_protocol(
+                scene_list, config, policy=learned, jobs=jobs, progress=advance
+            )
+    summaries = {name: summarize(runs) for name, runs in records.items()}
+    data: dict[str, Any]
+    if len(names) == 1:
+        (name,) = names
+        print_summary(out, summaries[name], records[name])
+        config_data = _config_dict(configs[name], loaded, policy_source)
         data = {
-            "runs": [r.as_dict() for r in records],
-            "summary": {**summary.as_dict(), "config": _config_dict(config, loaded, policy_source)},
+            "runs": [r.as_dict() for r in records[name]],
+            "summary": {**summaries[name].as_dict(), "config": config_data},
         }
+    else:
+        for name in names:
+            print_outcome(out, summaries[name], records[name])
+        attribution = attribute(records)
+        print_attribution(out, attribution)
+        config_data = _config_dict(configs[names[0]], loaded, policy_source)
+        config_data["controller"] = names
+        data = {
+            "runs": [r.as_dict() for name in names for r in records[name]],
+            "summaries": {name: summaries[name].as_dict() for name in names},
+            "attribution": attribution.as_dict(),
+            "attribution_markdown": attribution.markdown(),
+            "config": config_data,
+        }
+    if json_path is not None:
         try:
             json_path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", "utf-8")
         except OSError as exc:
             raise fail(f"--json {json_path}: cannot write the results ({exc.strerror})") from None
-        out.print(f"Wrote {len(records)} runs and the summary to {json_path}", highlight=False)
+        count = sum(len(v) for v in records.values())
+        out.print(f"Wrote {count} runs and the summary to {json_path}", highlight=False)
+
+
+def parse_controllers(text: str) -> list[str]:
+    """``--controller``: one name, a comma-separated list (repeats dropped) or
+    ``attribution`` (``evaluation.ATTRIBUTION``: the hand rules and the learners)."""
+    from server.lab.evaluation import ATTRIBUTION, CONTROLLERS
+
+    if text.strip() == "attribution":
+        return list(ATTRIBUTION)
+    names = [part.strip() for part in text.split(",")]
+    for name in names:
+        if name not in CONTROLLERS:
+            shown = "an empty name" if not name else repr(name)
+            raise InputError(
+                f"--controller {text!r}: {shown} is not a controller; give one of "
+                + ", ".join(CONTROLLERS)
+                + ", several of them comma-separated, or 'attribution'"
+            )
+    return list(dict.fromkeys(names))

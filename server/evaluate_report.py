@@ -10,10 +10,18 @@ from rich.console import Console
 from rich.table import Table
 
 if TYPE_CHECKING:
+    from server.lab.attribution import Attribution
+    from server.lab.cluster_stats import BlockedTest
     from server.lab.evaluation import RunRecord
-    from server.lab.evaluation_stats import SceneSummary, Spread, Summary
+    from server.lab.evaluation_stats import PairedTest, SceneSummary, Spread, Summary
 
-__all__ = ["print_scene", "print_summary"]
+__all__ = [
+    "print_attribution",
+    "print_outcome",
+    "print_scene",
+    "print_summary",
+    "print_tests",
+]
 
 
 def _num(value: float, spec: str = ".1f") -> str:
@@ -59,27 +67,48 @@ def print_scene(out: Console, scene: SceneSummary) -> None:
             end_section=case is scene.cases[-1],
         )
     out.print(table)
-    anova = scene.anova
-    line = (
-        f"  ANOVA of steps across {len(anova.cases)} cases: F({anova.df_between}, "
-        f"{anova.df_within}) = {_num(anova.f, '.3f')}, p = {_p(anova.p)}"
-    )
-    out.print(line + (f"  ({anova.note})" if anova.note else ""), highlight=False)
-    for test in scene.tests:
-        line = (
-            f"  paired t-test, {test.case} < {test.other} (n = {test.n_pairs}): mean "
-            f"difference {_num(test.mean_difference)} steps, t({test.df}) = "
-            f"{_num(test.t, '.3f')}, one-tailed p = {_p(test.p)}"
-        )
-        out.print(line + (f"  ({test.note})" if test.note else ""), highlight=False)
+    print_tests(out, scene.anova, scene.tests, unit="start")
     for note in scene.notes:
         out.print(f"  {note}", highlight=False)
+
+
+def print_tests(
+    out: Console, anova: BlockedTest, tests: tuple[PairedTest, ...], *, unit: str
+) -> None:
+    """The cases compared, blocked by ``unit``, and the travel case's t-tests, each p with
+    the number of clusters it rests on (repeats are averaged within a cluster first)."""
+    line = (
+        f"  cases blocked by {unit}, {anova.clusters} clusters × {len(anova.cases)} cases "
+        f"(repeats averaged): repeated-measures ANOVA F({anova.df_between}, "
+        f"{anova.df_within}) = {_num(anova.f, '.3f')}, p = {_p(anova.p)}; Friedman "
+        f"χ² = {_num(anova.chi2, '.3f')}, p = {_p(anova.friedman_p)} "
+        f"(n = {anova.clusters} clusters)"
+    )
+    out.print(line + (f"  ({anova.note})" if anova.note else ""), highlight=False)
+    for test in tests:
+        line = (
+            f"  paired t-test by {unit}, {test.case} < {test.other}: mean difference "
+            f"{_num(test.mean_difference)} steps, t({test.df}) = {_num(test.t, '.3f')}, "
+            f"one-tailed p = {_p(test.p)} (n = {test.clusters} clusters)"
+        )
+        out.print(line + (f"  ({test.note})" if test.note else ""), highlight=False)
 
 
 def print_summary(out: Console, summary: Summary, records: list[RunRecord]) -> None:
     """Every scene's table, then the outcome over all runs."""
     for scene in summary.scenes:
         print_scene(out, scene)
+    if summary.pooled is not None:
+        out.print(f"all {len(summary.scenes)} scenes together:", highlight=False)
+        print_tests(out, summary.pooled, summary.pooled_tests, unit="scene × start")
+    print_outcome(out, summary, records, tests=False)
+
+
+def print_outcome(
+    out: Console, summary: Summary, records: list[RunRecord], *, tests: bool = True
+) -> None:
+    """One line: the outcome over all runs; with ``tests``, the comparison of the cases
+    over every cluster (pooled over the scenes, or the one scene's)."""
     explored = sum(r.fully_explored for r in records)
     found = sum(r.victims_found for r in records)
     total = sum(r.victims_total for r in records)
@@ -90,3 +119,67 @@ def print_summary(out: Console, summary: Summary, records: list[RunRecord]) -> N
         f"{sum(r.hc_requests for r in records)} HC requests",
         highlight=False,
     )
+    if not tests or (summary.pooled is None and not summary.scenes):
+        return
+    if len({r.case for r in records}) < 2:
+        return
+    if summary.pooled is not None:
+        print_tests(out, summary.pooled, summary.pooled_tests, unit="scene × start")
+    elif summary.scenes:
+        scene = summary.scenes[0]
+        print_tests(out, scene.anova, scene.tests, unit="start")
+
+
+def print_attribution(out: Console, attribution: Attribution) -> None:
+    """The attribution table: every controller on the same runs, against plain
+    nearest-frontier and the best hand rule, paired by scene × start cluster."""
+    from server.lab.attribution import ALPHA, MAX_SCENE_COLUMNS, describe
+
+    best = attribution.best_rule or "best hand rule"
+    shown = attribution.scenes if len(attribution.scenes) <= MAX_SCENE_COLUMNS else ()
+    wide = Console(file=out.file, width=max(out.width, 170), soft_wrap=True)
+    table = Table(
+        title="attribution: the same runs; differences are mean ± s.e. over scene × start "
+        "clusters (repeats and cases averaged in each), two-sided paired t-test"
+    )
+    columns = (
+        "controller",
+        "runs",
+        "steps",
+        *shown,
+        "explored",
+        "victims",
+        "vs frontier",
+        f"vs {best}",
+        "runs = it",
+    )
+    for column in columns:
+        table.add_column(
+            column, justify="left" if column == "controller" else "right", no_wrap=True
+        )
+    for r in attribution.rows:
+        table.add_row(
+            r.controller + (" (rule)" if r.hand_rule else ""),
+            str(r.runs),
+            f"{r.steps:.1f}",
+            *(f"{r.steps_by_scene[s]:.1f}" for s in shown),
+            f"{r.fully_explored}/{r.runs}",
+            f"{r.victims_found}/{r.victims_total}",
+            describe(r.vs_frontier),
+            describe(r.vs_best_rule),
+            f"{r.same_as_best_rule}/{r.runs}",
+        )
+    wide.print(table)
+    for r in attribution.rows:
+        if r.hand_rule or r.vs_best_rule is None:
+            continue
+        if r.credited:
+            verdict = "did the whole task with fewer steps than the best hand rule: learned"
+        elif not r.complete:
+            verdict = "did not do the whole task in every run: its steps are no gain"
+        else:
+            verdict = (
+                f"no significant lead over the best hand rule (two-sided p ≥ {ALPHA} or "
+                "more steps): no gain credited to learning"
+            )
+        out.print(f"  {r.controller}: {verdict}", highlight=False)

@@ -7,6 +7,10 @@ controllers are compared on common random numbers. The controller is chosen by n
 ``"maxq"`` and ``"flat"`` are greedy agents over a trained ``Policy``'s tables,
 ``"frontier"`` the nearest-frontier baseline (which ignores the exploration weights: it
 always heads for the nearest cell of interest, so its cases differ only in their seeds).
+Two controls attribute MAXQ's figures (issue 16): ``"frontier-rule"`` is nearest-frontier's
+hand-written brain with MAXQ's own target rule (the ``DirectionPicker``: ``isolated_first``,
+D_E's tie-breaks) — the rule without any learning; ``"maxq-untrained"`` is MAXQ's hierarchy
+and target rule over all-zero tables — the learning without its tables.
 
 Pure compute: scenes and policies come in as objects, records go out
 (``evaluation_stats.summarize`` turns them into the paper's figures). ``jobs > 1`` spreads
@@ -23,7 +27,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Literal, cast
 
 from server.deliberation.baselines.nearest_frontier import FrontierBrain
-from server.deliberation.brain import Brain
+from server.deliberation.brain import Brain, default_brain
 from server.deliberation.controller import Controller
 from server.deliberation.decisions import Mode
 from server.deliberation.exploration import (
@@ -40,8 +44,10 @@ from server.lab.operators import SceneJudge, SimulatedOperator
 from sim.scene import Scene
 
 __all__ = [
+    "ATTRIBUTION",
     "CONTROLLERS",
     "CUSTOM_CASE",
+    "HAND_RULES",
     "ControllerName",
     "EvaluationConfig",
     "RunRecord",
@@ -53,9 +59,27 @@ __all__ = [
     "select_cases",
 ]
 
-ControllerName = Literal["maxq", "flat", "frontier"]
-CONTROLLERS: tuple[ControllerName, ...] = ("maxq", "flat", "frontier")
+ControllerName = Literal["maxq", "flat", "frontier", "frontier-rule", "maxq-untrained"]
+CONTROLLERS: tuple[ControllerName, ...] = (
+    "maxq",
+    "flat",
+    "frontier",
+    "frontier-rule",
+    "maxq-untrained",
+)
 """The controllers the protocol can evaluate; the first two need a policy."""
+
+ATTRIBUTION: tuple[ControllerName, ...] = (
+    "frontier",
+    "frontier-rule",
+    "maxq",
+    "maxq-untrained",
+    "flat",
+)
+"""The controllers of the attribution table, in its order: the hand rules first."""
+
+HAND_RULES: tuple[ControllerName, ...] = ("frontier", "frontier-rule")
+"""The controllers that learn nothing and whose every decision is written down."""
 
 CUSTOM_CASE = "custom"
 """The name of an extra weighting case with the operator's own w_l, w_p, w_q."""
@@ -220,8 +244,10 @@ def _check_names(scenes: Sequence[Scene]) -> None:
 
 
 def _brain(config: EvaluationConfig, policy: Policy | None, seed: int) -> Brain:
-    if config.controller == "frontier":
+    if config.controller in HAND_RULES:
         return FrontierBrain()
+    if config.controller == "maxq-untrained":
+        return default_brain(None, seed)  # MAXQ over all-zero tables
     if policy is None:
         raise PolicyError(
             f"the {config.controller} controller needs a policy; pass one "
@@ -234,7 +260,8 @@ def _brain(config: EvaluationConfig, policy: Policy | None, seed: int) -> Brain:
 
 
 def _picker(config: EvaluationConfig) -> TargetPicker:
-    """The baseline explores the nearest frontier; the learners by direction (eqs. 7–10)."""
+    """The baseline explores the nearest frontier; the learners, and the hand rule given
+    their target rule (``frontier-rule``), by direction (eqs. 7–10)."""
     if config.controller == "frontier":
         return NearestFrontierPicker()
     return DirectionPicker(coefficients=config.coefficients)

@@ -1,8 +1,14 @@
 """The paper's figures from the evaluation's run records (Sec. VI-B): per scene and weighting
-case the mean and σ of each measure; per scene a one-way ANOVA of the exploration steps
-across the cases, and paired one-tailed t-tests of the travel-weight case against each
-other case (pairs matched by start and repeat; alternative "less": the travel weight needs
+case the mean and σ of each measure; per scene (and pooled over the scenes) a comparison of
+the exploration steps across the cases, blocked by start, and paired one-tailed t-tests of
+the travel-weight case against each other case (alternative "less": the travel weight needs
 fewer steps), both via scipy.
+
+The tests are on the right unit (issue 16): repeats of one scene × start differ by a few
+steps, so the runs of a scene × start × case are averaged first and the tests count
+clusters (``cluster_stats``): a repeated-measures ANOVA and Friedman's test with the start
+(the scene × start, pooled) as the block, and t-tests paired by start. Every test carries
+the number of clusters its p rests on.
 
 σ is the sample standard deviation (ddof = 1), the spread of runs the paper reports.
 Degenerate inputs never raise: a statistic that is undefined (one run, one case, one pair,
@@ -21,11 +27,11 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from server.lab.cluster_stats import BlockedTest, blocked_cases
 from server.lab.evaluation import RunRecord
 
 __all__ = [
     "REFERENCE_CASE",
-    "Anova",
     "CaseSummary",
     "PairedTest",
     "SceneSummary",
@@ -93,23 +99,11 @@ class CaseSummary:
 
 
 @dataclass(frozen=True, slots=True)
-class Anova:
-    """One-way ANOVA of the steps across the cases of one scene."""
-
-    scene: str
-    cases: tuple[str, ...]
-    f: float
-    p: float
-    df_between: int
-    df_within: int
-    note: str = ""
-    measure: str = "steps"
-
-
-@dataclass(frozen=True, slots=True)
 class PairedTest:
-    """Paired one-tailed t-test of the steps of ``case`` against ``other`` on one scene:
-    ``mean_difference`` is the mean of (case − other) over ``n_pairs`` pairs, and
+    """Paired one-tailed t-test of the steps of ``case`` against ``other`` on one scene (or
+    ``"all"``), on cluster means: each scene × start's runs of a case are averaged over its
+    repeats first, so ``n_pairs`` counts clusters (``clusters``), not runs.
+    ``mean_difference`` is the mean of (case − other) over the clusters, and
     ``alternative = "less"`` tests whether ``case`` needs fewer steps."""
 
     scene: str
@@ -123,25 +117,35 @@ class PairedTest:
     note: str = ""
     alternative: str = "less"
 
+    @property
+    def clusters(self) -> int:
+        """The scene × start clusters the test rests on (its pairs)."""
+        return self.n_pairs
+
 
 @dataclass(frozen=True, slots=True)
 class SceneSummary:
-    """Everything about one scene: all its runs, each case, the ANOVA and the t-tests."""
+    """Everything about one scene: all its runs, each case, the comparison of the cases
+    blocked by start (``anova``: repeated-measures ANOVA and Friedman) and the travel case's
+    t-tests, all on cluster means."""
 
     scene: str
     overall: CaseSummary
     cases: tuple[CaseSummary, ...]
-    anova: Anova
+    anova: BlockedTest
     tests: tuple[PairedTest, ...]
     notes: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
 class Summary:
-    """The evaluation of one controller, scene by scene."""
+    """The evaluation of one controller, scene by scene; ``pooled``: the cases compared
+    over every scene × start cluster of every scene (when there are several scenes)."""
 
     controller: str
     scenes: tuple[SceneSummary, ...] = field(default_factory=tuple)
+    pooled: BlockedTest | None = None
+    pooled_tests: tuple[PairedTest, ...] = ()
 
     def scene(self, name: str) -> SceneSummary:
         """The summary of the scene called ``name``."""
@@ -162,7 +166,13 @@ class Summary:
                 "travel_tests": {t.other: _clean(asdict(t)) for t in s.tests},
                 "notes": list(s.notes),
             }
-        return {"controller": self.controller, "scenes": scenes}
+        pooled = None
+        if self.pooled is not None:
+            pooled = {
+                "anova": _clean(asdict(self.pooled)),
+                "travel_tests": {t.other: _clean(asdict(t)) for t in self.pooled_tests},
+            }
+        return {"controller": self.controller, "scenes": scenes, "pooled": pooled}
 
 
 def _case_dict(case: CaseSummary) -> dict[str, Any]:
@@ -221,54 +231,34 @@ def _scipy(call: Callable[[], Any]) -> tuple[Any, str]:
     return result, "; ".join(f"scipy: {w.message}" for w in caught)
 
 
-def anova_steps(records: Sequence[RunRecord], *, scene: str) -> Anova:
-    """One-way ANOVA of the steps of ``scene``'s runs across its cases (``f_oneway``)."""
-    runs = [r for r in records if r.scene == scene]
-    cases = tuple(_ordered([r.case for r in runs]))
-    groups = [np.array([r.steps for r in runs if r.case == c], dtype=float) for c in cases]
-    k, total = len(groups), sum(g.size for g in groups)
-    df_between, df_within = max(k - 1, 0), max(total - k, 0)
-
-    def undefined(note: str) -> Anova:
-        return Anova(scene, cases, NAN, NAN, df_between, df_within, note)
-
-    if k < 2:
-        return undefined(f"ANOVA needs at least two cases, this scene has {k}")
-    if df_within == 0:
-        return undefined("one run per case: no variance within cases to compare against")
-    grand = np.concatenate(groups).mean()
-    within = sum(float(((g - g.mean()) ** 2).sum()) for g in groups)
-    between = sum(g.size * float((g.mean() - grand) ** 2) for g in groups)
-    if within == 0:
-        if between == 0:
-            return undefined("every run took the same number of steps: nothing to compare")
-        return undefined(
-            "no variance within cases (every run of a case took the same steps): F is undefined"
-        )
-    result, note = _scipy(lambda: stats.f_oneway(*groups))
-    return Anova(
-        scene, cases, float(result.statistic), float(result.pvalue), df_between, df_within, note
-    )
+def anova_steps(records: Sequence[RunRecord], *, scene: str) -> BlockedTest:
+    """The steps of ``scene``'s runs across its cases, blocked by start, on cell means
+    (``cluster_stats.blocked_cases``: repeated-measures ANOVA and Friedman)."""
+    return blocked_cases([r for r in records if r.scene == scene], scene=scene)
 
 
 def paired_tests(
     records: Sequence[RunRecord], *, scene: str, reference: str = REFERENCE_CASE
 ) -> tuple[PairedTest, ...]:
     """Paired one-tailed t-tests (``ttest_rel``, alternative "less") of ``reference``'s
-    steps against every other case of ``scene``, pairs matched by start and repeat."""
-    runs = [r for r in records if r.scene == scene]
+    steps against every other case of ``scene`` (``"all"``: every scene), on cluster
+    means: the repeats of each scene × start × case are averaged, pairs are clusters."""
+    runs = [r for r in records if scene == "all" or r.scene == scene]
     cases = _ordered([r.case for r in runs])
     if reference not in cases:
         return ()
-    steps = {(r.case, r.start, r.repeat): float(r.steps) for r in runs}
-    ref_keys = sorted((s, rep) for c, s, rep in steps if c == reference)
+    cells: dict[tuple[str, tuple[str, int]], list[float]] = {}
+    for r in runs:
+        cells.setdefault((r.case, (r.scene, r.start)), []).append(float(r.steps))
+    means = {key: float(np.mean(v)) for key, v in cells.items()}
+    ref_keys = [c for case, c in means if case == reference]
     tests: list[PairedTest] = []
     for other in cases:
         if other == reference:
             continue
-        keys = [key for key in ref_keys if (other, *key) in steps]
-        a = np.array([steps[(reference, *key)] for key in keys])
-        b = np.array([steps[(other, *key)] for key in keys])
+        keys = [key for key in ref_keys if (other, key) in means]
+        a = np.array([means[(reference, key)] for key in keys])
+        b = np.array([means[(other, key)] for key in keys])
         tests.append(_paired_test(scene, reference, other, a, b))
     return tuple(tests)
 
@@ -284,11 +274,11 @@ def _paired_test(
         return PairedTest(scene, reference, other, n, mean, NAN, NAN, max(n - 1, 0), note)
 
     if n < 2:
-        return undefined(f"a paired t-test needs at least two pairs, got {n}")
+        return undefined(f"a paired t-test needs at least two clusters (starts), got {n}")
     if np.all(diff == diff[0]):
         if diff[0] == 0:
-            return undefined(f"{reference} and {other} took the same steps in every pair")
-        return undefined(f"every pair differs by the same {diff[0]:g} steps: t is undefined")
+            return undefined(f"{reference} and {other} took the same steps in every cluster")
+        return undefined(f"every cluster differs by the same {diff[0]:g} steps: t is undefined")
     result, note = _scipy(lambda: stats.ttest_rel(a, b, alternative="less"))
     return PairedTest(
         scene,
@@ -333,4 +323,11 @@ def summarize(records: Sequence[RunRecord]) -> Summary:
                 notes=tuple(notes),
             )
         )
-    return Summary(controllers[0], tuple(scenes))
+    if len(scenes) < 2:
+        return Summary(controllers[0], tuple(scenes))
+    return Summary(
+        controllers[0],
+        tuple(scenes),
+        pooled=blocked_cases(records, scene="all"),
+        pooled_tests=paired_tests(records, scene="all"),
+    )

@@ -159,8 +159,9 @@ def test_the_command_evaluates_a_scene_file_and_writes_the_json(tiny_file: Path,
         "--scenes", str(tiny_file), "--controller", "frontier", "--repeats", "1", "--json", str(out)
     )
     assert code == 0, stderr
-    assert "scene tiny" in stdout and "ANOVA of steps across 4 cases" in stdout
-    assert "paired t-test, travel < equal (n = 2)" in stdout
+    assert "scene tiny" in stdout
+    assert "cases blocked by start, 2 clusters × 4 cases" in stdout
+    assert "paired t-test by start, travel < equal" in stdout and "(n = 2 clusters)" in stdout
     data = json.loads(out.read_text())
     assert set(data) == {"runs", "summary"}
     assert len(data["runs"]) == 2 * 4
@@ -176,7 +177,7 @@ def test_the_command_evaluates_a_scene_file_and_writes_the_json(tiny_file: Path,
         for measure in ("steps", "coverage", "collisions", "victims_found"):
             assert set(case[measure]) == {"n", "mean", "sd", "note"}
         assert case["runs"] == 2 and case["victims_total"] == 2
-    assert {"f", "p", "df_between", "df_within", "note"} <= set(scene["anova"])
+    assert {"f", "p", "df_between", "df_within", "clusters", "friedman_p"} <= set(scene["anova"])
     assert set(scene["travel_tests"]) == {"equal", "terrain", "neighbours"}
 
 
@@ -220,7 +221,8 @@ def _policy_version(version: int) -> bytes:
     [
         (
             ["--controller", "greedy"],
-            "--controller 'greedy': unknown controller; give one of maxq, flat, frontier",
+            "--controller 'greedy': 'greedy' is not a controller; give one of maxq, flat, "
+            "frontier, frontier-rule, maxq-untrained",
         ),
         (["--cases", "equal,fast"], "'fast' is not a weighting case"),
         (["--repeats", "0"], "--repeats 0: must be at least 1"),

@@ -1,7 +1,8 @@
 """The paper's statistics of an evaluation (Sec. VI-B), on hand-made run records: the
-sample mean and σ, the one-way ANOVA of the steps across the cases and the paired one-tailed
-t-tests of the travel case, each against a hand computation and scipy, and NaN with a note
-where a statistic is undefined. (tests/server/lab/test_evaluation.py has the protocol that
+sample mean and σ, the comparison of the cases blocked by start and the paired one-tailed
+t-tests of the travel case by start, each against a hand computation and scipy, and NaN with
+a note where a statistic is undefined (tests/server/lab/test_cluster_stats.py has the
+cluster-level tests themselves). (tests/server/lab/test_evaluation.py has the protocol that
 produces the records and ``hri-console evaluate``.)"""
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 from scipy import stats
 
@@ -50,10 +52,8 @@ def record(
 
 
 def groups_of(steps: dict[str, list[float]]) -> list[RunRecord]:
-    """Records of one scene: case → steps by repeat (start 0)."""
-    return [
-        record(s, case=c, repeat=i) for c, values in steps.items() for i, s in enumerate(values)
-    ]
+    """Records of one scene: case → steps by start (one repeat each)."""
+    return [record(s, case=c, start=i) for c, values in steps.items() for i, s in enumerate(values)]
 
 
 def test_mean_and_sigma_are_the_sample_ones():
@@ -64,24 +64,17 @@ def test_mean_and_sigma_are_the_sample_ones():
     assert one.mean == 7 and math.isnan(one.sd) and "one run" in one.note
 
 
-def test_anova_matches_a_hand_computation():
-    # Means 2, 4, 6 around 4: SSB = 3·(4 + 0 + 4) = 24 on 2 df, SSW = 3·2 = 6 on 6 df, so
-    # F = 12/1 = 12, and for F(2, 6): P(F > f) = (1 + 2f/6)^(−3) = 5^(−3).
-    result = anova_steps(
-        groups_of({"equal": [1, 2, 3], "terrain": [3, 4, 5], "travel": [5, 6, 7]}), scene="S"
-    )
-    assert (result.df_between, result.df_within) == (2, 6)
-    assert result.f == pytest.approx(12.0)
-    assert result.p == pytest.approx(1 / 125)
-    assert result.cases == ("equal", "terrain", "travel") and result.note == ""
-
-
-def test_anova_matches_scipy_on_uneven_groups():
-    steps = {"equal": [812, 790, 845], "terrain": [901, 870], "neighbours": [760, 798, 777, 802]}
+def test_the_cases_are_compared_blocked_by_start():
+    # Start 0 is slow, start 2 fast; within each start travel is 4 steps faster than equal
+    # and terrain in between, ±1. A one-way ANOVA blind to the start sees mostly the starts.
+    steps = {"equal": [812, 790, 845], "terrain": [810, 787, 842], "travel": [807, 787, 840]}
     result = anova_steps(groups_of(steps), scene="S")
-    expected = stats.f_oneway(*steps.values())
-    assert result.f == pytest.approx(expected.statistic)
-    assert result.p == pytest.approx(expected.pvalue)
+    y = np.array(list(steps.values()), dtype=float).T  # start × case
+    friedman = stats.friedmanchisquare(*y.T)
+    assert (result.clusters, result.df_between, result.df_within) == (3, 2, 4)
+    assert result.friedman_p == pytest.approx(friedman.pvalue)
+    assert result.p < 0.05 < stats.f_oneway(*steps.values()).pvalue
+    assert result.cases == ("equal", "terrain", "travel") and result.note == ""
 
 
 def test_paired_t_test_matches_a_hand_computation():
@@ -96,20 +89,18 @@ def test_paired_t_test_matches_a_hand_computation():
     assert test.alternative == "less"
 
 
-def test_paired_t_tests_match_scipy_and_pair_by_start_and_repeat():
-    travel = {(0, 0): 700, (0, 1): 720, (1, 0): 690, (1, 1): 760}
-    equal = {(0, 0): 750, (0, 1): 730, (1, 0): 740, (1, 1): 770}
+def test_paired_t_tests_match_scipy_on_start_means():
+    travel = {(0, 0): 700, (0, 1): 720, (1, 0): 690, (1, 1): 760, (2, 0): 650, (2, 1): 652}
+    equal = {(0, 0): 750, (0, 1): 730, (1, 0): 740, (1, 1): 770, (2, 0): 655, (2, 1): 661}
     runs = [record(v, case="travel", start=s, repeat=r) for (s, r), v in travel.items()]
-    # The other case's records in another order: pairs must follow (start, repeat).
+    # The other case's records in another order: pairs must follow the start.
     runs += [record(v, case="equal", start=s, repeat=r) for (s, r), v in reversed(equal.items())]
     (test,) = paired_tests(runs, scene="S")
-    keys = sorted(travel)
-    expected = stats.ttest_rel(
-        [travel[k] for k in keys], [equal[k] for k in keys], alternative="less"
-    )
+    means = [[np.mean([d[(s, r)] for r in (0, 1)]) for s in (0, 1, 2)] for d in (travel, equal)]
+    expected = stats.ttest_rel(*means, alternative="less")
+    assert (test.n_pairs, test.clusters, test.df) == (3, 3, 2)
     assert test.t == pytest.approx(expected.statistic)
     assert test.p == pytest.approx(expected.pvalue)
-    assert test.p < 0.05  # travel needed fewer steps in every pair
 
 
 def test_travel_is_tested_against_every_other_case():
@@ -129,10 +120,10 @@ def test_travel_is_tested_against_every_other_case():
 @pytest.mark.parametrize(
     ("steps", "note"),
     [
-        ({"equal": [5], "travel": [7]}, "one run per case"),
-        ({"equal": [5, 5], "travel": [7, 7]}, "no variance within cases"),
-        ({"equal": [5, 5], "travel": [5, 5]}, "same number of steps"),
-        ({"travel": [5, 6, 7]}, "at least two cases"),
+        ({"equal": [5], "travel": [7]}, "at least two clusters"),
+        ({"equal": [5, 6], "travel": [7, 8]}, "same case differences in every cluster"),
+        ({"equal": [5, 5], "travel": [5, 5]}, "same mean steps"),
+        ({"travel": [5, 6, 7]}, "at least two, got 1"),
     ],
 )
 def test_degenerate_anova_is_nan_with_a_note(steps: dict[str, list[float]], note: str):
@@ -144,8 +135,8 @@ def test_degenerate_anova_is_nan_with_a_note(steps: dict[str, list[float]], note
 @pytest.mark.parametrize(
     ("steps", "note"),
     [
-        ({"equal": [5], "travel": [7]}, "at least two pairs, got 1"),
-        ({"equal": [5, 6], "travel": [5, 6]}, "same steps in every pair"),
+        ({"equal": [5], "travel": [7]}, "at least two clusters (starts), got 1"),
+        ({"equal": [5, 6], "travel": [5, 6]}, "same steps in every cluster"),
         ({"equal": [5, 9], "travel": [7, 11]}, "same 2 steps"),
     ],
 )
@@ -173,7 +164,7 @@ def test_a_summary_of_one_repeat_is_strict_json_with_notes():
 
 
 def test_without_the_travel_case_there_is_nothing_to_t_test():
-    summary = summarize(groups_of({"equal": [5, 6], "terrain": [7, 9]}))
+    summary = summarize(groups_of({"equal": [5, 6, 4], "terrain": [7, 9, 9]}))
     scene = summary.scene("S")
     assert scene.tests == () and "no 'travel' case" in scene.notes[0]
     assert not math.isnan(scene.anova.f)
