@@ -12,12 +12,13 @@ from __future__ import annotations
 import csv
 import json
 import os
+import queue as queues
 from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, fields
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, NoReturn
 
 import typer
 from rich.console import Console
@@ -26,6 +27,7 @@ from rich.table import Table
 
 from server.deliberation.policy import Policy
 from server.lab.convergence import convergence_trial, moving_average, settled_trial
+from server.lab.seeds import parse_seeds
 from server.lab.training import (
     EvaluationRecord,
     TrainingConfig,
@@ -34,6 +36,7 @@ from server.lab.training import (
     train,
 )
 from server.policy_files import write_policy
+from server.train_report import print_over_seeds
 
 __all__ = ["train_command", "write_curves_png", "write_eval_csv"]
 
@@ -48,14 +51,14 @@ CONVERGENCE_WINDOW = 10
 tells when a learner got there rather than how long the average takes to catch up."""
 
 
-def _train_worker(args: tuple[str, TrainingConfig, Any]) -> TrainingRun:
-    learner, config, queue = args
+def _train_worker(args: tuple[tuple[int, str], TrainingConfig, Any]) -> TrainingRun:
+    key, config, queue = args
 
     def progress(record: TrialRecord) -> None:
         if queue is not None:
-            queue.put((learner, record.trial))
+            queue.put(key)
 
-    return train(learner, config, progress=progress)  # type: ignore[arg-type]
+    return train(key[1], config, progress=progress)  # type: ignore[arg-type]
 
 
 def _write_rows(path: Path, record_type: type, records: Iterable[Any]) -> None:
@@ -152,7 +155,16 @@ def write_curves_png(path: Path, runs: list[TrainingRun], *, window: int = WINDO
 
 def train_command(
     trials: Annotated[int, typer.Option(help="Training trials, a new random scene each.")] = 1800,
-    seed: Annotated[int, typer.Option(help="Seed of the scenes and the learners.")] = 0,
+    seed: Annotated[
+        int | None, typer.Option(help="Seed of the scenes and the learners (default 0).")
+    ] = None,
+    seeds: Annotated[
+        str | None,
+        typer.Option(
+            help="Several seeds, e.g. 0-4 or 0,3,7: one policy each (STEM-seedS.npz), and "
+            "convergence and final reward as mean ± σ over them. Not with --seed."
+        ),
+    ] = None,
     out_path: Annotated[
         Path, typer.Option("--out", help="Policy file to write (.npz, both learners).")
     ] = Path("policy.npz"),
@@ -179,79 +191,149 @@ def train_command(
     names = [n.strip() for n in learners.split(",") if n.strip()]
     bad = [n for n in names if n not in ("maxq", "flat")]
     if bad or not names:
-        err.print(f"[bold red]error:[/] --learners {learners!r}: expected maxq and/or flat")
-        raise typer.Exit(2)
+        _refuse(f"--learners {learners!r}: expected maxq and/or flat")
+    if seeds is not None and seed is not None:
+        _refuse("give --seed or --seeds, not both (--seeds 3 trains seed 3 alone)")
     try:
-        config = TrainingConfig(
-            trials=trials,
-            seed=seed,
-            width=size,
-            height=size,
-            max_steps=max_steps,
-            eval_scenes=eval_scenes,
-            eval_dense=eval_dense,
-            eval_every=eval_every,
-        )
+        seed_list = parse_seeds(seeds) if seeds is not None else [seed or 0]
+        configs = {
+            s: TrainingConfig(
+                trials=trials,
+                seed=s,
+                width=size,
+                height=size,
+                max_steps=max_steps,
+                eval_scenes=eval_scenes,
+                eval_dense=eval_dense,
+                eval_every=eval_every,
+            )
+            for s in seed_list
+        }
     except ValueError as error:
-        err.print(f"[bold red]error:[/] {error}", highlight=False)
-        raise typer.Exit(2) from None
+        _refuse(str(error))
     if out_path.parent and not out_path.parent.exists():
-        err.print(f"[bold red]error:[/] --out {out_path}: directory {out_path.parent} is missing")
-        raise typer.Exit(2)
+        _refuse(f"--out {out_path}: directory {out_path.parent} is missing")
 
-    runs: list[TrainingRun] = []
+    trained = _train_all(names, configs, jobs)
+    summary: dict[str, Any] = {"seeds": seed_list, "by_seed": {}}
+    for s in seed_list:
+        runs = [trained[(s, n)] for n in names]
+        path = out_path if seeds is None else _seed_path(out_path, s)
+        meta = {
+            "trials": trials,
+            "seed": s,
+            "scene_size": size,
+            "max_steps": max_steps,
+            "eval_scenes": eval_scenes,
+            "eval_dense": eval_dense,
+            "eval_every": eval_every,
+            "steps_done": {r.learner: r.steps_done for r in runs},
+            "stored_values": {r.learner: r.stored_values for r in runs},
+        }
+        figures = _write_seed(path, runs, meta)
+        summary["by_seed"][str(s)] = {"meta": meta, "learners": figures}
+        if seeds is None:
+            summary = {"meta": meta, "learners": figures}
+            _print_one(runs, figures, meta)
+        stem = path.with_suffix("")
+        evals = f", {stem}-eval.csv" if eval_scenes else ""
+        out.print(
+            f"policy: {path}\ncurves: {stem}-curves.csv{evals}, {stem}-curves.png",
+            highlight=False,
+        )
+    if seeds is not None:
+        summary["over_seeds"] = print_over_seeds(out, names, summary["by_seed"], trials, size)
+    if json_path is not None:
+        json_path.write_text(json.dumps(summary, indent=2) + os.linesep)
+
+
+def _refuse(message: str) -> NoReturn:
+    err.print(f"[bold red]error:[/] {message}", highlight=False)
+    raise typer.Exit(2)
+
+
+def _seed_path(out_path: Path, seed: int) -> Path:
+    """``policy.npz`` → ``policy-seed3.npz``."""
+    return out_path.with_name(f"{out_path.stem}-seed{seed}{out_path.suffix or '.npz'}")
+
+
+def _train_all(
+    names: list[str], configs: dict[int, TrainingConfig], jobs: int
+) -> dict[tuple[int, str], TrainingRun]:
+    """Every learner on every seed, in ``jobs`` processes when there is more than one."""
+    work = [(s, n) for s in configs for n in names]
+    trials = next(iter(configs.values())).trials
     columns = (
         TextColumn("{task.description}"),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
     )
+    label = {key: f"training {key[1]}" + (f" seed {key[0]}" if len(configs) > 1 else "")
+             for key in work}  # fmt: skip
     with Progress(*columns, console=err) as progress:
-        bars = {n: progress.add_task(f"training {n}", total=trials) for n in names}
-        if jobs > 1 and len(names) > 1:
-            ctx = get_context("spawn")
-            with ctx.Manager() as manager:
-                queue = manager.Queue()
-                with ProcessPoolExecutor(max_workers=min(jobs, len(names)), mp_context=ctx) as ex:
-                    futures = {n: ex.submit(_train_worker, (n, config, queue)) for n in names}
-                    while not all(f.done() for f in futures.values()):
-                        try:
-                            learner, _ = queue.get(timeout=0.2)
-                            progress.advance(bars[learner])
-                        except Exception:
-                            pass
-                    while not queue.empty():
-                        learner, _ = queue.get()
-                        progress.advance(bars[learner])
-                    runs = [futures[n].result() for n in names]
-        else:
-            for n in names:
-                runs.append(
-                    train(n, config, progress=lambda r, n=n: progress.advance(bars[n]))  # type: ignore[arg-type,misc]
+        bars = {key: progress.add_task(label[key], total=trials) for key in work}
+        if jobs <= 1 or len(work) == 1:
+            return {
+                key: train(
+                    key[1],  # type: ignore[arg-type]
+                    configs[key[0]],
+                    progress=lambda r, key=key: progress.advance(bars[key]),  # type: ignore[misc]
                 )
+                for key in work
+            }
+        ctx = get_context("spawn")
+        with ctx.Manager() as manager:
+            queue = manager.Queue()
+            with ProcessPoolExecutor(max_workers=min(jobs, len(work)), mp_context=ctx) as ex:
+                futures = {
+                    key: ex.submit(_train_worker, (key, configs[key[0]], queue)) for key in work
+                }
+                while not all(f.done() for f in futures.values()):
+                    try:
+                        key = queue.get(timeout=0.2)
+                    except queues.Empty:
+                        continue
+                    progress.advance(bars[key])
+                while not queue.empty():
+                    progress.advance(bars[queue.get()])
+                return {key: futures[key].result() for key in work}
 
-    meta = {
-        "trials": trials,
-        "seed": seed,
-        "scene_size": size,
-        "max_steps": max_steps,
-        "eval_scenes": eval_scenes,
-        "eval_dense": eval_dense,
-        "eval_every": eval_every,
-        "steps_done": {r.learner: r.steps_done for r in runs},
-        "stored_values": {r.learner: r.stored_values for r in runs},
+
+def _write_seed(path: Path, runs: list[TrainingRun], meta: dict[str, Any]) -> dict[str, Any]:
+    """One seed's policy, curves (CSV, PNG) and figures per learner."""
+    write_policy(path, Policy({r.learner: r.tables for r in runs}, meta))
+    stem = path.with_suffix("")
+    write_curves_csv(Path(f"{stem}-curves.csv"), runs)
+    if meta["eval_scenes"]:
+        write_eval_csv(Path(f"{stem}-eval.csv"), runs)
+    write_curves_png(Path(f"{stem}-curves.png"), runs)
+    return {run.learner: _figures(run) for run in runs}
+
+
+def _figures(run: TrainingRun) -> dict[str, Any]:
+    """A learner's stored values, training convergence and final figures, and the greedy
+    evaluation's settling (when it evaluated)."""
+    rewards = [r.reward for r in run.records]
+    conv = convergence_trial(rewards, window=CONVERGENCE_WINDOW)
+    tail = run.records[-max(1, len(run.records) // 10) :]
+    figures: dict[str, Any] = {
+        "stored_values": run.stored_values,
+        "convergence_trial": conv + 1 if conv < len(rewards) else None,
+        "final_reward": sum(r.reward for r in tail) / len(tail),
+        "final_steps": sum(r.steps for r in tail) / len(tail),
+        "final_fully_explored": sum(r.fully_explored for r in tail) / len(tail),
     }
-    policy = Policy({r.learner: r.tables for r in runs}, meta)
-    write_policy(out_path, policy)
-    stem = out_path.with_suffix("")
-    csv_path = Path(f"{stem}-curves.csv")
-    png_path = Path(f"{stem}-curves.png")
-    eval_path = Path(f"{stem}-eval.csv")
-    write_curves_csv(csv_path, runs)
-    if eval_scenes:
-        write_eval_csv(eval_path, runs)
-    write_curves_png(png_path, runs)
+    if run.evaluations:
+        settling = settled_trial(run.evaluations, len(run.records))
+        figures["evaluation"] = {**asdict(settling), "last": asdict(run.evaluations[-1])}
+    return figures
 
+
+def _print_one(runs: list[TrainingRun], figures: dict[str, Any], meta: dict[str, Any]) -> None:
+    """One seed's tables: training, and the greedy evaluation."""
+    trials, size, seed = meta["trials"], meta["scene_size"], meta["seed"]
+    eval_scenes, eval_dense = meta["eval_scenes"], meta["eval_dense"]
     table = Table(title=f"Training, {trials} trials on {size}×{size} scenes (seed {seed})")
     for col in (
         "learner",
@@ -264,7 +346,7 @@ def train_command(
         table.add_column(col, justify="right")
     greedy_table = Table(
         title=f"Greedy evaluation on {eval_scenes} held-out scenes, checkpoints after trials "
-        f"0–{min(eval_dense, trials)}, then every {eval_every}"
+        f"0–{min(eval_dense, trials)}, then every {meta['eval_every']}"
     )
     for col in (
         "learner",
@@ -276,50 +358,31 @@ def train_command(
         "last: steps",
     ):
         greedy_table.add_column(col, justify="right")
-    summary: dict[str, Any] = {"meta": meta, "learners": {}}
     for run in runs:
-        rewards = [r.reward for r in run.records]
-        conv = convergence_trial(rewards, window=CONVERGENCE_WINDOW)
-        tail = run.records[-max(1, len(run.records) // 10) :]
-        final_reward = sum(r.reward for r in tail) / len(tail)
-        final_steps = sum(r.steps for r in tail) / len(tail)
-        explored = sum(r.fully_explored for r in tail) / len(tail)
-        figures: dict[str, Any] = {
-            "stored_values": run.stored_values,
-            "convergence_trial": conv + 1 if conv < len(rewards) else None,
-            "final_reward": final_reward,
-            "final_steps": final_steps,
-            "final_fully_explored": explored,
-        }
-        if run.evaluations:
-            settling = settled_trial(run.evaluations, len(run.records))
-            last = run.evaluations[-1]
-            figures["evaluation"] = {**asdict(settling), "last": asdict(last)}
+        f = figures[run.learner]
+        conv = f["convergence_trial"]
+        if "evaluation" in f:
+            ev, last = f["evaluation"], f["evaluation"]["last"]
             greedy_table.add_row(
                 run.learner,
-                _bracket(settling.settled, settling.before),
-                "never" if settling.reached is None else str(settling.reached),
-                f"{settling.final:.0f}",
-                f"{settling.threshold:.0f}",
-                f"{last.fully_explored} of {last.scenes}",
-                f"{last.steps:.0f}",
+                _bracket(ev["settled"], ev["before"]),
+                "never" if ev["reached"] is None else str(ev["reached"]),
+                f"{ev['final']:.0f}",
+                f"{ev['threshold']:.0f}",
+                f"{last['fully_explored']} of {last['scenes']}",
+                f"{last['steps']:.0f}",
             )
         table.add_row(
             run.learner,
             f"{run.stored_values:,}",
-            str(conv + 1) if conv < len(rewards) else "never",
-            f"{final_reward:.0f}",
-            f"{final_steps:.0f}",
-            f"{explored:.0%}",
+            "never" if conv is None else str(conv),
+            f"{f['final_reward']:.0f}",
+            f"{f['final_steps']:.0f}",
+            f"{f['final_fully_explored']:.0%}",
         )
-        summary["learners"][run.learner] = figures
     out.print(table)
     if eval_scenes:
         out.print(greedy_table)
-    evals = f", {eval_path}" if eval_scenes else ""
-    out.print(f"policy: {out_path}\ncurves: {csv_path}{evals}, {png_path}", highlight=False)
-    if json_path is not None:
-        json_path.write_text(json.dumps(summary, indent=2) + os.linesep)
 
 
 def _bracket(settled: int | None, before: int | None) -> str:
