@@ -7,15 +7,20 @@ share of runs fully explored, coverage, collisions, victims found / total, false
 requests. Targets (issue 3), checked on the subject controller (MAXQ unless ``--subject``
 says otherwise): every run fully explored, no collision, every victim found, no false tag,
 mean steps ≤ 900 on each scene, and the subject's mean steps over all runs no more than
-nearest-frontier's over the same runs. Baselines measured in the same run: nearest frontier,
-and flat Q when the policy holds it. Scenes A, B, C as the package ships them (``sim/scenes``,
-kept equal to the team's copies by ``tests/sim/test_shared_scenes.py``); the policy from
-``--policy``, else the shipped one.
+nearest-frontier's over the same runs. Baselines measured in the same run (issue 16's
+attribution, ``server.lab.attribution``): plain nearest frontier; nearest-frontier's brain
+with MAXQ's target rule (``frontier-rule``: the rule, no learning); MAXQ over all-zero tables
+(``maxq-untrained``); flat Q when the policy holds it. The attribution table pairs them by
+scene × start cluster and credits a lead to learning only where it beats the best hand
+rule. Scenes A, B, C as the package ships them (``sim/scenes``, kept equal to the team's
+copies by ``tests/sim/test_shared_scenes.py``), or the scene files of ``--scenes DIR``; the
+policy from ``--policy``, else the shipped one.
 
 The paper's protocol has 6 repeats; 1 by default here keeps the run to a few minutes.
 
     python benchmarks/exploration.py [--repeats 1] [--cases all] [--controllers auto]
         [--subject maxq] [--policy FILE] [--max-steps 3000] [--jobs 1] [--json PATH]
+        [--scenes DIR]
 """
 
 from __future__ import annotations
@@ -35,7 +40,10 @@ from rich.table import Table
 
 import sim
 from server.deliberation.policy import Policy, PolicyError
+from server.evaluate_report import print_attribution
+from server.lab.attribution import attribute
 from server.lab.evaluation import (
+    ATTRIBUTION,
     CONTROLLERS,
     EvaluationConfig,
     RunRecord,
@@ -49,17 +57,23 @@ SCENES = ("A", "B", "C")
 STEPS_TARGET = 900.0
 
 
-def load_benchmark_scenes() -> tuple[list[sim.Scene], str]:
-    """Scenes A, B, C as the package ships them, and where they came from."""
-    return [sim.resolve_scene(n) for n in SCENES], "the package's scenes"
+def load_benchmark_scenes(directory: str | None = None) -> tuple[list[sim.Scene], str]:
+    """Scenes A, B, C as the package ships them (or every scene file in ``directory``), and
+    where they came from."""
+    if directory is None:
+        return [sim.resolve_scene(n) for n in SCENES], "the package's scenes"
+    from server.app import load_scenes
+
+    return [scene for scene, _ in load_scenes([directory])], directory
 
 
 def controllers_to_run(spec: str, policy: Policy | None) -> list[str]:
-    """``auto``: frontier, maxq, and flat when the policy holds flat Q; else the names."""
+    """``auto``: the attribution's controllers (``ATTRIBUTION``), flat only when the policy
+    holds flat Q; else the names."""
     if spec == "auto":
-        names = ["frontier", "maxq"]
-        if policy is not None and "flat" in policy.tables:
-            names.append("flat")
+        names = list(ATTRIBUTION)
+        if policy is None or "flat" not in policy.tables:
+            names.remove("flat")
         return names
     names = [n.strip() for n in spec.split(",")]
     for name in names:
@@ -201,8 +215,9 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=1, help="runs of each scene×start×case")
     parser.add_argument("--cases", default="all", help="all, or e.g. equal,travel")
     parser.add_argument(
-        "--controllers", default="auto", help="auto (frontier, maxq, flat if held) or a list"
+        "--controllers", default="auto", help="auto (the attribution's five) or a list"
     )
+    parser.add_argument("--scenes", metavar="DIR", help="scene files instead of A, B, C")
     parser.add_argument("--subject", default="maxq", help="the controller the targets are for")
     parser.add_argument("--policy", metavar="FILE", help="policy file (default: shipped)")
     parser.add_argument("--max-steps", type=int, help="step limit of a run (default: 3000)")
@@ -217,7 +232,7 @@ def main() -> int:
     except ValueError as exc:
         raise SystemExit(str(exc)) from None
 
-    scenes, source = load_benchmark_scenes()
+    scenes, source = load_benchmark_scenes(args.scenes)
     policy: Policy | None = None
     policy_problem = ""
     try:
@@ -265,7 +280,23 @@ def main() -> int:
         f"{runs_each} runs per controller"
     )
     print_table(summaries, problems)
+    attribution = attribute(records) if records else None
+    if attribution is not None:
+        print_attribution(Console(soft_wrap=True), attribution)
     rows, checks = check_rows(args.subject, summaries, records, problems)
+    if attribution is not None and args.subject in records and attribution.best_rule:
+        test = attribution.row(args.subject).vs_best_rule
+        if test is not None:
+            rows.append(
+                (
+                    f"{args.subject} − {attribution.best_rule} (best hand rule), by cluster",
+                    test.mean_difference,
+                    "steps",
+                    ("p n/a" if math.isnan(test.p) else f"p = {test.p:.2g}")
+                    + f" over {test.clusters} scene × start clusters; "
+                    + ("learned" if attribution.row(args.subject).credited else "not credited"),
+                )
+            )
     report(
         "exploration",
         rows,
@@ -277,6 +308,7 @@ def main() -> int:
             "seed": args.seed,
             "subject": args.subject,
             "controllers": {n: s.as_dict()["scenes"] for n, s in summaries.items()},
+            "attribution": None if attribution is None else attribution.as_dict(),
             "not_run": problems,
             "checks": checks,
             "targets": {
