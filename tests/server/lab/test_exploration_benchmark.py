@@ -51,7 +51,7 @@ def test_a_small_run_writes_the_attribution_table(tmp_path: Path):
             "400",
             "--json",
             str(out),
-        ],  # fmt: skip
+        ],
         capture_output=True,
         text=True,
         timeout=600,
