@@ -53,5 +53,5 @@ def print_over_seeds(
                                                                    "evaluation_final")),
         )  # fmt: skip
         result[name] = {k: asdict(v) for k, v in figures.items()}
-    out.print(table)
+    Console(file=out.file, width=max(out.width, 130), soft_wrap=True).print(table)
     return result

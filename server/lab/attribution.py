@@ -143,9 +143,11 @@ def describe(test: ClusterTest | None) -> str:
         return "–"
     if test.clusters and test.lower == test.higher == 0:
         return f"0 in every cluster (n = {test.clusters})"
-    se = "" if math.isnan(test.se) else f" ± {test.se:.1f}"
+    small = abs(test.mean_difference) < 0.1  # show a difference of 2 steps in 90 clusters
+    spec = "+.2f" if small else "+.1f"
+    se = "" if math.isnan(test.se) else f" ± {format(test.se, spec[1:])}"
     p = "n/a" if math.isnan(test.p) else f"{test.p:.2g}"
-    return f"{test.mean_difference:+.1f}{se} (p = {p}, n = {test.clusters})"
+    return f"{format(test.mean_difference, spec)}{se} (p = {p}, n = {test.clusters})"
 
 
 def _clean(value: Any) -> Any:
