@@ -82,10 +82,10 @@ class App:
             seed=settings.seed,
         )
 
-    def runtime(self) -> Runtime:
-        """The runtime of this app (call it once: it takes the robot)."""
+    def runtime_config(self) -> RuntimeConfig:
+        """The runtime's settings, from the app's."""
         settings = self.settings
-        config = RuntimeConfig(
+        return RuntimeConfig(
             deadman_s=settings.deadman_s,
             keepalive_s=settings.keepalive_s,
             command_max_age_s=settings.command_max_age_s,
@@ -96,12 +96,16 @@ class App:
             trial_time_limit_s=settings.trial_time_limit_s,
             prompt_escalate_s=settings.prompt_escalate_s,
         )
+
+    def runtime(self) -> Runtime:
+        """The runtime of this app (call it once: it takes the robot)."""
+        settings = self.settings
         runtime = Runtime(
             Bridge(self.driver, quiet_s=1.0),
             self.controller,
             start=self.start,
             mode=Mode(settings.mode),
-            config=config,
+            config=self.runtime_config(),
             robots=self.robots,
             viser_port=settings.viser_port,
         )

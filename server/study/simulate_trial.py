@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -32,7 +32,7 @@ from server.deliberation.decisions import Mode
 from server.errors import ConsoleError
 from server.events import Event, FrameSensed, SessionEnded
 from server.recording import Recorder
-from server.runtime import Runtime, RuntimeConfig
+from server.runtime import Runtime
 from server.settings import Settings
 from server.study.operators import Answer, Drive, Finish, OperatorAction, SimulatedOperator
 from server.study.simulate_clock import StudyClock, StudyTimeDriver
@@ -140,14 +140,8 @@ def _runtime(
     driver = StudyTimeDriver.in_scene_at(
         scene, start, seed=settings.seed, clock=clock, move_s=sim.move_s
     )
-    config = RuntimeConfig(
-        deadman_s=settings.deadman_s,
-        keepalive_s=settings.keepalive_s,
-        command_max_age_s=settings.command_max_age_s,
-        state_hz=settings.state_hz,
-        idle_s=1.0 / settings.sense_hz,
-        video_hz=0.0,
-    )
+    # The study's simulator renders no video: nobody watches it.
+    config = replace(app.runtime_config(), video_hz=0.0, autostart=False)
     runtime = Runtime(
         Bridge(driver, quiet_s=1.0),
         app.controller,
