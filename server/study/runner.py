@@ -89,7 +89,7 @@ class StudyRunner:
             self._watch_limit(started)
             return started
 
-    async def press_start(self, client: Client, study: str, trial_id: int) -> None:
+    async def press_start(self, client: Client, study: str, trial_id: int) -> TrialRecord:
         """Press Start on the console for the running trial ``trial_id`` (the robot may move,
         the trial's clock runs); refused when it is not the trial running, or the console's
         trial runs or ended already (``runtime.trials.start`` says which)."""
@@ -101,6 +101,7 @@ class StudyRunner:
                     "with Start next trial first"
                 )
             await self.runtime.trials.start(client)
+            return running
 
     async def end(
         self, client: Client, study: str, trial_id: int, *, note: str | None = None

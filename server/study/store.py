@@ -49,7 +49,7 @@ from server.study.records import (
 )
 from server.study.store_studies import StudyCache
 from server.study.study import Study
-from server.study.studyfile import load_study, parse_study
+from server.study.studyfile import decode_study, load_study, parse_study
 
 __all__ = ["StudyStore"]
 
@@ -132,13 +132,7 @@ class StudyStore:
         """Load an uploaded study file (``filename`` names it in errors); its scene paths,
         if any, are relative to the console's working directory."""
         source = f"upload: {filename or 'study.toml'}"
-        try:
-            text = data.decode("utf-8")
-        except UnicodeDecodeError as error:
-            line = data[: error.start].count(b"\n") + 1
-            raise StudyFileError(
-                source, [Problem("", "is not UTF-8 text; save it as UTF-8", line=line)]
-            ) from None
+        text = decode_study(data, source)
         base_dir = Path.cwd().resolve()
         study = parse_study(text, source=source, base_dir=base_dir)
         return self._create(study, text, source=source, base_dir=base_dir)

@@ -28,7 +28,18 @@ from server.study.spec import StudySpec, keys_at
 from server.study.study import Study
 from server.study.toml_lines import key_lines, line_of
 
-__all__ = ["load_study", "parse_study"]
+__all__ = ["decode_study", "load_study", "parse_study"]
+
+
+def decode_study(data: bytes, source: str) -> str:
+    """A study file's bytes as text; ``StudyFileError`` naming the line that is not UTF-8."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        line = data[: error.start].count(b"\n") + 1
+        raise StudyFileError(
+            source, [Problem("", "is not UTF-8 text; save it as UTF-8", line=line)]
+        ) from None
 
 
 def load_study(path: str | Path) -> Study:
@@ -48,15 +59,8 @@ def load_study(path: str | Path) -> Study:
         raise StudyFileError(source, [Problem("", "is a directory, not a study file")]) from None
     except OSError as error:
         raise StudyFileError(source, [Problem("", f"cannot read: {error.strerror}")]) from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as error:
-        line = data[: error.start].count(b"\n") + 1
-        raise StudyFileError(
-            source, [Problem("", "is not UTF-8 text; save it as UTF-8", line=line)]
-        ) from None
     return parse_study(
-        text,
+        decode_study(data, source),
         source=source,
         base_dir=path.parent,
         sha256=hashlib.sha256(data).hexdigest(),

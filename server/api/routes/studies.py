@@ -13,6 +13,7 @@ into no database 409. Nothing is changed by a refused request.
 from __future__ import annotations
 
 import asyncio
+from collections.abc import Awaitable
 from dataclasses import dataclass
 from typing import Annotated, Any
 
@@ -38,7 +39,7 @@ from server.api.routes.study_models import (
     study_out,
 )
 from server.errors import ConsoleError
-from server.study.records import StudyDatabaseError, TrialNotFoundError
+from server.study.records import StudyDatabaseError, TrialNotFoundError, TrialRecord
 from server.study.runner import StudyRunner
 from server.study.store import StudyStore
 
@@ -192,14 +193,7 @@ async def post_next_trial(
 ) -> TrialOut | JSONResponse:
     """Start the participant's next trial: the console switches to its scene (victims
     moved), mode and weights; a new recorded session."""
-    try:
-        trial = await desk.runner.start_next(caller, name, who)
-    except ConsoleError as error:
-        reply = refusal(error)
-        if reply is None:
-            raise
-        return reply
-    return TrialOut(trial=trial.as_dict())
+    return await _runner_call(desk.runner.start_next(caller, name, who))
 
 
 @router.get("/studies/{name}/trials", responses=ERRORS)
@@ -222,14 +216,28 @@ async def _finish(
     desk: StudyDesk, caller: Any, name: str, trial_id: int, note: str | None, abort: bool
 ) -> TrialOut | JSONResponse:
     act = desk.runner.abort if abort else desk.runner.end
+    return await _runner_call(act(caller, name, trial_id, note=note))
+
+
+async def _runner_call(work: Awaitable[TrialRecord]) -> TrialOut | JSONResponse:
+    """The runner's answer as the trial, or its refusal as an error reply."""
     try:
-        trial = await act(caller, name, trial_id, note=note)
+        trial = await work
     except ConsoleError as error:
         reply = refusal(error)
         if reply is None:
             raise
         return reply
     return TrialOut(trial=trial.as_dict())
+
+
+@router.post("/studies/{name}/trials/{trial_id}/start", response_model=TrialOut, responses=ERRORS)
+async def post_start(
+    name: StudyName, trial_id: TrialId, desk: DeskDep, caller: ExperimenterRole
+) -> TrialOut | JSONResponse:
+    """Press Start on the console for the running trial: the robot may move, the trial's
+    clock and time limit run. 409 when it is not the trial running or has started."""
+    return await _runner_call(desk.runner.press_start(caller, name, trial_id))
 
 
 @router.post("/studies/{name}/trials/{trial_id}/end", response_model=TrialOut, responses=ERRORS)

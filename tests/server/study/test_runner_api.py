@@ -105,6 +105,14 @@ def test_a_script_runs_a_trial_and_its_questionnaire_over_the_api(tmp_path: Path
             assert second.status_code == 409 and second.json()["code"] == "trial_running"
             assert study_rows(database) == before
             trial_id = practice["trial"]["id"]
+            assert (await http.get("/api/trial")).json()["state"] == "waiting_for_start"
+            wrong = await http.post(f"/api/studies/{STUDY}/trials/{trial_id + 99}/start")
+            assert wrong.status_code == 409 and "not the trial running" in wrong.json()["detail"]
+            started = await http.post(f"/api/studies/{STUDY}/trials/{trial_id}/start")
+            assert started.status_code == 200, started.text
+            assert (await http.get("/api/trial")).json()["state"] == "running"
+            again = await http.post(f"/api/studies/{STUDY}/trials/{trial_id}/start")
+            assert again.status_code == 409 and again.json()["code"] == "trial_running"
             ended = await http.post(f"/api/studies/{STUDY}/trials/{trial_id}/end", json={})
             assert ended.json()["trial"]["status"] == "ended"
 
