@@ -70,6 +70,7 @@ class App:
             brain=brain,
             picker=NearestFrontierPicker() if settings.brain == "frontier" else DirectionPicker(),
             seed=settings.seed,
+            keep_takeover=settings.takeover_until_hand_back,
         )
 
     def runtime(self) -> Runtime:

@@ -21,7 +21,15 @@ from dataclasses import dataclass, field
 
 from server.errors import CommandError, ControlError, NotPermittedError
 
-__all__ = ["Client", "ControlAuthority", "Deadman", "EStopLatch", "Role", "require_not_observer"]
+__all__ = [
+    "Client",
+    "ControlAuthority",
+    "Deadman",
+    "EStopLatch",
+    "Role",
+    "require_not_observer",
+    "role_title",
+]
 
 
 class Role(enum.Enum):
@@ -59,8 +67,15 @@ class Client:
 
     @property
     def label(self) -> str:
-        """``name#id (role)``, for events and messages."""
-        return f"{self.name}#{self.id} ({self.role.value})"
+        """The client's human name (``Operator``, ``Observer 2``, a name typed at the token
+        prompt), for events, messages and every page; the runtime keeps it unique among the
+        connected clients (``Runtime.connect``)."""
+        return self.name
+
+
+def role_title(role: Role) -> str:
+    """``Operator``, ``Observer``, ``Experimenter``: a client's name when it gave none."""
+    return role.value.capitalize()
 
 
 def require_not_observer(client: Client, what: str, *, code: str = "not_permitted") -> None:
@@ -81,7 +96,7 @@ class ControlAuthority:
         if not client.role.may_drive:
             raise NotPermittedError(
                 f"{client.label} is an observer: observers see everything and drive nothing; "
-                "connect to /ws/operator with an operator or experimenter token to drive",
+                "use an operator or experimenter token to drive",
                 code="observer_cannot_drive",
             )
         previous = self.holder
@@ -89,8 +104,8 @@ class ControlAuthority:
             return None
         if previous is not None and client.role is not Role.EXPERIMENTER:
             raise ControlError(
-                f"driving control is held by {previous.label}; it must release_control first "
-                "(only an experimenter may take control from another client)",
+                f"driving control is held by {previous.label}; they must release it first "
+                "(only an experimenter may take control from another operator)",
                 code="control_held",
             )
         self.holder = client
@@ -126,11 +141,14 @@ class ControlAuthority:
                 f"{client.label} is an observer and may not {what}", code="observer_cannot_drive"
             )
         if self.holder is not client:
-            holder = self.holder.label if self.holder else "nobody"
-            raise ControlError(
-                f"{what} needs driving control, held by {holder}; send take_control first",
-                code="not_in_control",
-            )
+            if self.holder is None:
+                detail = "nobody holds it: press Take control first"
+            else:
+                detail = (
+                    f"{self.holder.label} holds it; they must release it first (or hand back "
+                    "to the robot)"
+                )
+            raise ControlError(f"{what} needs driving control: {detail}", code="not_in_control")
 
 
 class EStopLatch:
@@ -162,8 +180,8 @@ class EStopLatch:
         """Raise if the latch is set (``what`` names the command refused)."""
         if self.latched:
             raise CommandError(
-                f"the e-stop is latched (set by {self.by}): {what} is refused until an operator "
-                "or experimenter sends reset_estop",
+                f"{what} refused: the e-stop is latched (set by {self.by}); nothing moves until "
+                "an operator or experimenter presses Reset e-stop",
                 code="estopped",
             )
 

@@ -15,6 +15,7 @@ from typing import ClassVar
 from robot_bridge.types import Action, LinkState, MoveResult, Pose, SensorFrame, VideoFrame
 from server.control import Role
 from server.deliberation.decisions import Mode, Prompt, PromptResponse
+from server.driving import DrivingState
 from server.trial import TrialStatus
 
 __all__ = [
@@ -30,6 +31,7 @@ __all__ = [
     "EventBody",
     "FaultAcknowledged",
     "FrameSensed",
+    "HandedBack",
     "LinkProblem",
     "LinkReconnected",
     "MapChanged",
@@ -375,6 +377,22 @@ class StateSnapshot(EventBody):
     """``reconnect`` (confirm_reconnect is due), ``fault`` (ack_fault is due) or ``None``."""
     trial: TrialStatus | None = None
     """The session's trial (``server.trial``); ``None`` only in a snapshot made by hand."""
+    driving: DrivingState = DrivingState.ROBOT
+    """Who drives now (``server.driving``): the banner every tab shows."""
+    estop_by: str | None = None
+    """Who latched the e-stop (while it is latched)."""
+    takeover_resolved: bool = False
+    """During a take-over: one of the operator's moves went through (they may hand back)."""
+
+
+@dataclass(frozen=True, slots=True)
+class HandedBack(EventBody):
+    """The operator ``by`` gave the driving back to the robot after a take-over (``resolved``:
+    one of their moves had gone through since)."""
+
+    kind: ClassVar[str] = "handed_back"
+    by: str
+    resolved: bool
 
 
 @dataclass(frozen=True, eq=False, slots=True)

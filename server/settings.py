@@ -108,6 +108,10 @@ class Settings(BaseSettings):
     session (a scene reset or switch, another robot) waits for Start in any case."""
     trial_time_limit_s: float | None = Field(default=None, gt=0, allow_inf_nan=False)
     """A trial ends itself this many seconds after Start (``None``: no limit)."""
+    takeover_until_hand_back: bool = True
+    """After accepting a take-over prompt the operator drives until they press "Hand back to
+    robot" (the paper's HC branch). ``False``: their first move that goes through hands the
+    driving back (the study's simulated operators, as the lab's do)."""
 
     deadman_s: float = Field(default=0.5, gt=0)
     """Silence of the driving client after which the robot gets an explicit STOP."""

@@ -14,7 +14,7 @@ from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from server.api.gate import TOKEN_COOKIE, AuthLimiter, authenticate, origin_allowed
-from server.control import Client, Role
+from server.control import Client, Role, role_title
 from server.errors import NotPermittedError
 from server.runtime import Runtime
 from server.settings import Settings, Tokens
@@ -62,7 +62,7 @@ def _caller(request: Request, credentials: HTTPAuthorizationCredentials | None) 
         token=token,
         where=f"{request.method} {request.url.path}",
     )
-    return Client(name="rest", role=role, keepalive=False)
+    return Client(name=f"{role_title(role)} (REST)", role=role, keepalive=False)
 
 
 def any_role(

@@ -51,7 +51,7 @@ async def dispatch(runtime: Runtime, client: Client, message: Any) -> BaseModel 
     if kind == "ping":
         return Pong(id=message.id, server_time=runtime.clock())
     if kind == "hello":
-        client.name = message.client
+        runtime.rename(client, message.client)
     elif kind == "teleop":
         await runtime.commands.teleop(client, Action(message.action), message.id)
     elif kind == "tag":
@@ -60,6 +60,8 @@ async def dispatch(runtime: Runtime, client: Client, message: Any) -> BaseModel 
         await runtime.commands.take_control(client)
     elif kind == "release_control":
         await runtime.commands.release_control(client)
+    elif kind == "hand_back":
+        await runtime.commands.hand_back(client)
     elif kind == "prompt_response":
         await runtime.commands.answer(client, message.prompt_id, PromptResponse(message.response))
     elif kind == "set_mode":

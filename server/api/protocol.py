@@ -22,6 +22,7 @@ from server.api.trial_models import TrialModel, trial_model
 from server.control import Role
 from server.deliberation.cells import CellBelief
 from server.deliberation.decisions import Mode, Prompt, PromptKind, PromptResponse
+from server.driving import DrivingState
 from server.events import (
     Event,
     FrameSensed,
@@ -131,6 +132,14 @@ class ReleaseControl(_Request):
     type: Literal["release_control"]
 
 
+class HandBack(_Request):
+    """After accepting a take-over: give the driving back to the robot ("Hand back to
+    robot"). Needs control (or the experimenter role); refused when no take-over is under
+    way (``no_takeover``)."""
+
+    type: Literal["hand_back"]
+
+
 class PromptResponseMessage(_Request):
     """Answer an open prompt once: ``tag``/``reject`` (victim), ``N``/``E``/``S``/``W``
     (direction), ``take_control``/``reject`` (takeover)."""
@@ -213,6 +222,7 @@ ClientMessage = Annotated[
     | TagVictim
     | TakeControl
     | ReleaseControl
+    | HandBack
     | PromptResponseMessage
     | SetMode
     | SetWeights
@@ -305,6 +315,17 @@ class State(_Message):
     )
     trial: TrialModel | None = Field(
         None, description="The session's trial: the robot moves only while it runs."
+    )
+    driving: DrivingState = Field(
+        DrivingState.ROBOT,
+        description="Who drives now: estopped, waiting_for_start, trial_ended, operator (the "
+        "control holder), nobody (an operator's turn, nobody holds control), robot.",
+    )
+    estop_by: str | None = Field(None, description="Who latched the e-stop, while latched.")
+    takeover_resolved: bool = Field(
+        False,
+        description="During a take-over: one of the operator's moves went through; they may "
+        "hand back when they choose.",
     )
 
 
@@ -499,6 +520,9 @@ def state_message(event: Event, body: StateSnapshot, client_label: str | None) -
         ],
         waiting_for_operator=body.waiting_for_operator,  # type: ignore[arg-type]
         trial=None if body.trial is None else trial_model(body.trial),
+        driving=body.driving,
+        estop_by=body.estop_by,
+        takeover_resolved=body.takeover_resolved,
     )
 
 

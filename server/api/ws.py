@@ -114,7 +114,7 @@ async def _serve(websocket: WebSocket, *, operator: bool) -> None:
         if not operator:
             role = Role.OBSERVER
         await websocket.accept()
-        client = runtime.connect(role.value, role)
+        client = runtime.connect(None, role)
         texts: EventTexts = app.state.event_texts
         connection = _Connection(websocket, client, runtime, settings, shared, texts)
         try:

@@ -60,7 +60,9 @@ class Controller:
     ``set_weights``. ``picker`` chooses the exploration targets (a ``DirectionPicker`` by
     default); ``config`` holds the rest of the settings (``ControllerConfig``); ``rules``
     are the lab's (``TrainingRules``: a judge, the shield off, refused early exits) — the
-    console passes none. ``seed`` seeds the default brain.
+    console passes none. ``seed`` seeds the default brain. ``keep_takeover``: after a
+    take-over the operator drives until ``hand_back`` (the console); else their first
+    successful move hands back (the lab's simulated operator).
     """
 
     def __init__(
@@ -77,6 +79,7 @@ class Controller:
         config: ControllerConfig = _DEFAULT_CONFIG,
         rules: TrainingRules | None = None,
         seed: int = 0,
+        keep_takeover: bool = False,
     ) -> None:
         check_instance("Controller", "mode", mode, Mode)
         check_instance("Controller", "config", config, ControllerConfig)
@@ -107,6 +110,8 @@ class Controller:
 
         self._phase = Phase.READY
         self._kept_by_operator = False
+        self.keep_takeover = keep_takeover
+        self._takeover_resolved = False
         self._desk = PromptDesk()
         self._move: tuple[Action, NavState, Pose] | None = None
         self._demo: tuple[Primitive, NavState, float] | None = None
@@ -142,9 +147,25 @@ class Controller:
 
     @property
     def operator_driving(self) -> bool:
-        """The operator accepted a take-over and drives until a move succeeds (a run that
-        ends while they drive, in a fall, leaves the robot to them)."""
+        """The operator accepted a take-over and drives (until ``hand_back`` or a move that
+        succeeds: ``keep_takeover``); a run that ends while they drive leaves it to them."""
         return self._phase is Phase.OPERATOR_DRIVING or self._kept_by_operator
+
+    @property
+    def takeover_resolved(self) -> bool:
+        """A move of the operator's take-over succeeded: they may hand back when they choose."""
+        return self.operator_driving and self._takeover_resolved
+
+    def hand_back(self) -> None:
+        """The operator gives the driving back after a take-over (else a ``PhaseError``)."""
+        if not self.operator_driving:
+            raise PhaseError(f"hand_back: no take-over (the controller is {self._phase.value})")
+        self._takeover_resolved = False
+        if self._kept_by_operator:
+            self._kept_by_operator = False
+        else:
+            self._go(Phase.READY, "hand_back")
+        self._emit("control_back", {})
 
     @property
     def utility(self) -> ExplorationUtility | None:
@@ -177,8 +198,10 @@ class Controller:
         self._mode = mode
         if mode is not Mode.SEMI_AUTO and self._desk.withdraw() and self._phase is Phase.ASKING:
             self._go(Phase.READY, "set_mode")
-        if mode is Mode.AUTONOMOUS:
+        if mode is Mode.AUTONOMOUS or (mode is Mode.TELEOP and self.keep_takeover):
+            # Teleop: the operator drives anyway; back in semi_auto, the robot does.
             self._kept_by_operator = False
+            self._takeover_resolved = False
             if self._phase is Phase.OPERATOR_DRIVING:
                 self._go(Phase.READY, "set_mode")
 
@@ -330,12 +353,11 @@ class Controller:
         if self.operator_driving:
             self.score.give(reward + self.config.rewards.operator_step, 1)
             if action in MOVES and result is MoveResult.DONE:
-                # The operator's move succeeded: back to us.
-                if self._kept_by_operator:
-                    self._kept_by_operator = False
+                # Succeeded: back to us (keep_takeover: when the operator hands back).
+                if self.keep_takeover:
+                    self._takeover_resolved = True
                 else:
-                    self._go(Phase.READY, "learn_from_operator")
-                self._emit("control_back", {})
+                    self.hand_back()
         if result is MoveResult.FELL:
             self.end()
 

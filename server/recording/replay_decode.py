@@ -28,6 +28,7 @@ from server import trial_events
 from server.control import Role
 from server.deliberation.cells import CellBelief
 from server.deliberation.decisions import Mode, Prompt, PromptKind, PromptResponse
+from server.driving import DrivingState
 from server.events import EventBody, PromptClosed, StateSnapshot
 from server.recording.errors import RecordingError
 from server.recording.images import Blob, decode
@@ -100,6 +101,10 @@ def state_of(payload: dict[str, Any]) -> StateSnapshot:
         faults=tuple((f["code"], f["text"], bool(f["latched"])) for f in payload["faults"]),
         waiting_for_operator=payload["waiting_for_operator"],
         trial=trial_of(payload.get("trial")),
+        # Recordings made before the driving state existed lack these three.
+        driving=DrivingState(payload.get("driving", DrivingState.ROBOT.value)),
+        estop_by=payload.get("estop_by"),
+        takeover_resolved=bool(payload.get("takeover_resolved", False)),
     )
 
 

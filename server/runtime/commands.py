@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 from robot_bridge.errors import BridgeError
 from robot_bridge.types import Action
-from server.control import Client, require_not_observer
+from server.control import Client, Role, require_not_observer
 from server.deliberation.decisions import Mode, PromptResponse, Tag
 from server.deliberation.errors import AnswerError, DeliberationError
 from server.deliberation.exploration import ExplorationWeights
@@ -23,6 +23,7 @@ from server.events import (
     ControlChanged,
     EStopChanged,
     FaultAcknowledged,
+    HandedBack,
     MapChanged,
     MapChoice,
     ModeChanged,
@@ -38,7 +39,17 @@ from server.runtime.types import TeleopCommand
 if TYPE_CHECKING:
     from server.runtime.runtime import Runtime
 
-__all__ = ["OperatorCommands"]
+__all__ = ["MOVE_WORDS", "OperatorCommands"]
+
+MOVE_WORDS = {
+    Action.FORWARD: "moving forward",
+    Action.BACKWARD: "moving back",
+    Action.ROTATE_LEFT: "turning left",
+    Action.ROTATE_RIGHT: "turning right",
+}
+"""An operator's step in plain words, as a refusal names it."""
+
+_MODE_WORDS = {Mode.SEMI_AUTO: "semi-autonomous", Mode.AUTONOMOUS: "autonomous"}
 
 
 class OperatorCommands:
@@ -65,7 +76,9 @@ class OperatorCommands:
         self._state.snapshot_due = True
 
     async def release_control(self, client: Client) -> None:
-        """``client`` lets go of control; a step it drives stops now."""
+        """``client`` lets go of control; a step it drives stops now. During a take-over
+        the robot does not take the driving back by itself: it waits (``nobody`` drives)
+        for another operator to take control, or for ``hand_back``."""
         rt = self._rt
         rt.control.release(client)
         if rt.deadman.client is client:
@@ -90,18 +103,22 @@ class OperatorCommands:
             state.last_command_id = command_id
             state.snapshot_due = True
             return
-        what = f"teleop {action.value}"
-        if client.role.may_drive:  # an observer hears that it may never drive, first
-            rt.trials.require_moving_allowed(what)
-        rt.control.require(client, what)
+        what = MOVE_WORDS.get(action, action.value)
+        if not client.role.may_drive:  # an observer hears that it may never drive, first
+            rt.control.require(client, what)
+        rt.trials.require_moving_allowed(what)
         rt.estop.require_clear(what)
-        rt.require_may_move(what)
         if not rt.operator_may_drive:
+            how = "switch the mode to teleop"
+            if rt.mode is Mode.SEMI_AUTO:
+                how += " or accept a take-over prompt"
             raise CommandError(
-                f"{what} refused: in {rt.mode.value} the robot drives itself; "
-                "set_mode teleop to take over, or accept a takeover prompt",
+                f"{what} refused: the robot drives itself ({_MODE_WORDS[rt.mode]} mode); "
+                f"to drive, {how}",
                 code="not_driving_mode",
             )
+        rt.control.require(client, what)
+        rt.require_may_move(what)
         superseded = state.command
         state.command = TeleopCommand(client, action, command_id, rt.clock())
         rt.deadman.arm(client)
@@ -114,10 +131,11 @@ class OperatorCommands:
         rt = self._rt
         if client.role.may_drive:
             rt.trials.require_moving_allowed("tag")
-        rt.control.require(client, "tag")
+        rt.control.require(client, "tagging")
         if not rt.operator_may_drive:
             raise CommandError(
-                f"tag refused: in {rt.mode.value} the controller tags; answer its prompts",
+                f"tagging refused: the robot tags by itself ({_MODE_WORDS[rt.mode]} mode); "
+                "answer its prompts",
                 code="not_driving_mode",
             )
         async with rt.lock:
@@ -132,11 +150,45 @@ class OperatorCommands:
         self._state.snapshot_due = True
         return tag
 
+    async def hand_back(self, client: Client) -> None:
+        """After a take-over, the operator gives the driving back to the robot: a step they
+        drive stops, and the robot decides again from where it stands."""
+        rt = self._rt
+        require_not_observer(
+            client, "hand back the driving; an operator does", code="observer_cannot_drive"
+        )
+        if rt.mode is Mode.TELEOP or not rt.controller.operator_driving:
+            why = (
+                "in teleop mode the operator always drives: switch the mode to semi-autonomous "
+                "to let the robot drive"
+                if rt.mode is Mode.TELEOP
+                else "the robot drives already (no take-over is under way)"
+            )
+            raise CommandError(f"nothing to hand back: {why}", code="no_takeover")
+        rt.control.require_commander(client, "handing back to the robot")
+        if rt.deadman.client is not None:
+            await rt.deadman_stop(StopReason.RELEASED, rt.deadman.client, "handed back")
+        self._state.command = None
+        async with rt.lock:
+            resolved = rt.controller.takeover_resolved
+            rt.controller.hand_back()
+        await rt.bus.publish(HandedBack(client.label, resolved))
+        self._state.snapshot_due = True
+        rt.wake()
+
     # -- the controller's questions and settings ------------------------------------------------
     async def answer(self, client: Client, prompt_id: int, response: PromptResponse) -> None:
         """Answer the open prompt, once. ``PromptError`` names what was wrong."""
         rt, state = self._rt, self._state
-        rt.control.require_commander(client, "answer a prompt")
+        if (
+            response is PromptResponse.TAKE_CONTROL
+            and client.role is Role.EXPERIMENTER
+            and rt.control.holder is not client
+        ):
+            # Whoever accepts a take-over drives: an experimenter answers without control,
+            # so they take it (nobody would hold it otherwise).
+            await self.take_control(client)
+        rt.control.require_commander(client, "answering a prompt")
         async with rt.lock:
             prompt = rt.controller.pending_prompt
             try:
@@ -162,7 +214,7 @@ class OperatorCommands:
     async def set_mode(self, client: Client, mode: Mode) -> None:
         """Switch the mode at run time; an armed teleop step stops."""
         rt = self._rt
-        rt.control.require_commander(client, "set_mode")
+        rt.control.require_commander(client, "changing the mode")
         previous = rt.mode
         if mode is previous:
             return
@@ -184,7 +236,7 @@ class OperatorCommands:
     async def set_weights(self, client: Client, weights: ExplorationWeights) -> None:
         """Set the exploration weights w_l, w_p, w_q (eqs. 8–10)."""
         rt = self._rt
-        rt.control.require_commander(client, "set_weights")
+        rt.control.require_commander(client, "changing the weights")
         async with rt.lock:
             rt.controller.set_weights(weights)
             rt.weights = weights

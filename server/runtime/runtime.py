@@ -33,7 +33,7 @@ from robot_bridge.bridge import Bridge
 from robot_bridge.errors import BridgeError
 from robot_bridge.types import MapSpec
 from server.bus import EventBus, Subscription
-from server.control import Client, ControlAuthority, Deadman, EStopLatch, Role
+from server.control import Client, ControlAuthority, Deadman, EStopLatch, Role, role_title
 from server.deadman_watch import DeadmanWatch
 from server.deliberation.decisions import Mode, Prompt, PromptResponse
 from server.deliberation.exploration import ExplorationWeights
@@ -259,15 +259,34 @@ class Runtime:
 
     # -- clients ----------------------------------------------------------------------------
     def connect(
-        self, name: str, role: Role, *, keepalive: bool = True, video: bool = False
+        self, name: str | None, role: Role, *, keepalive: bool = True, video: bool = False
     ) -> Client:
         """A client arrived (``keepalive=False`` for a viser GUI: alive while connected;
-        ``video`` for one that shows the cameras)."""
+        ``video`` for one that shows the cameras). Its label is ``name`` (one typed at the
+        token prompt, a participant's), or its role's (``Operator``), made unique among the
+        connected clients (``Operator 2``)."""
         client = Client(
-            name=name, role=role, keepalive=keepalive, last_heard=self.clock(), video=video
+            name=self._free_name(name or role_title(role)),
+            role=role,
+            keepalive=keepalive,
+            last_heard=self.clock(),
+            video=video,
         )
         self.clients.append(client)
         return client
+
+    def rename(self, client: Client, name: str) -> str:
+        """``client`` gave its name (``hello``): its label from now on, made unique."""
+        if name != client.name:
+            client.name = self._free_name(name, but=client)
+        return client.name
+
+    def _free_name(self, name: str, *, but: Client | None = None) -> str:
+        taken = {c.name for c in self.clients if c is not but}
+        free, number = name, 2
+        while free in taken:
+            free, number = f"{name} {number}", number + 1
+        return free
 
     def heard(self, client: Client) -> None:
         """Any message from ``client`` keeps it alive."""

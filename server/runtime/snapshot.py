@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import sim
+from server.driving import driving_state
 from server.events import StateSnapshot
 
 if TYPE_CHECKING:
@@ -37,6 +38,8 @@ def take_snapshot(runtime: Runtime) -> StateSnapshot:
     counts = dict(state.counts)
     counts["hc_requests"] = controller.hc_requests
     faults = runtime.faults.active
+    trial = runtime.trials.status()
+    takeover = controller.operator_driving
     return StateSnapshot(
         pose=state.frame.pose if state.frame is not None else belief.pose,
         mode=runtime.mode,
@@ -49,7 +52,7 @@ def take_snapshot(runtime: Runtime) -> StateSnapshot:
         victims=tuple(tag.cell for tag in controller.tagged),
         counts=tuple(counts.items()),
         moving=state.running_command is not None,
-        operator_driving=controller.operator_driving,
+        operator_driving=takeover,
         done=state.session_over,
         pending_prompt=state.open_prompt.id if state.open_prompt else None,
         last_command_id=state.last_command_id,
@@ -67,7 +70,17 @@ def take_snapshot(runtime: Runtime) -> StateSnapshot:
         waiting_for_operator=(
             "reconnect" if state.reconnect is not None else "fault" if faults else None
         ),
-        trial=runtime.trials.status(),
+        trial=trial,
+        driving=driving_state(
+            estop=runtime.estop.latched,
+            trial=trial.state,
+            mode=runtime.mode,
+            takeover=takeover,
+            holder=holder.label if holder else None,
+            done=state.session_over,
+        ),
+        estop_by=runtime.estop.by if runtime.estop.latched else None,
+        takeover_resolved=takeover and controller.takeover_resolved,
     )
 
 

@@ -103,8 +103,7 @@ class TrialDesk:
             return
         if self.state is TrialState.WAITING_FOR_START:
             raise CommandError(
-                f"{what} refused: the trial has not started yet; press Start to begin the "
-                "trial (start_trial)",
+                f"{what} refused: the trial has not started yet; press Start to begin the trial",
                 code="waiting_for_start",
             )
         raise CommandError(

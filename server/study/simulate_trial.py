@@ -193,6 +193,9 @@ async def run_trial(
         record_images_hz=sim.record_images_hz,
         http_port=0,
         viser_port=0,
+        # The simulated operator drives a take-over until a move goes through, then the
+        # robot has it back (it never presses "Hand back to robot").
+        takeover_until_hand_back=False,
     )
     runtime, recorder = _runtime(settings, scene, start, condition.weights, clock, sim)
     subscription = runtime.subscribe(maxsize=4096)

@@ -112,7 +112,7 @@ def test_a_client_name_with_markup_is_refused_at_hello_and_the_label_stays() -> 
             ] == "ack"
             assert (await ws.request({"type": "take_control"}))["type"] == "ack"
             state = await ws.expect("state", lambda m: m["control"]["you"])
-            assert state["control"]["holder"].startswith("gamepad 2.0_a-b#")
+            assert state["control"]["holder"] == "gamepad 2.0_a-b"
 
     run(main())
 

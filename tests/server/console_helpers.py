@@ -100,6 +100,9 @@ class ScriptedController:
         self.hc_requests = 0
         self.done = False
         self.operator_driving = False
+        self.takeover_resolved = False
+        self.keep_takeover = True
+        """As the console's controller: a take-over lasts until ``hand_back``."""
         self.desk = PromptDesk()
         self._awaiting: Action | None = None
         self.feedbacks: list[tuple[Action, MoveResult]] = []
@@ -114,8 +117,8 @@ class ScriptedController:
         self.mode = mode
         if mode is not Mode.SEMI_AUTO:
             self.desk.withdraw()
-        if mode is Mode.AUTONOMOUS:
-            self.operator_driving = False
+        if mode is not Mode.SEMI_AUTO:
+            self.operator_driving = self.takeover_resolved = False
 
     def set_weights(self, weights: ExplorationWeights) -> None:
         self.exploration.reweigh(weights)
@@ -160,7 +163,14 @@ class ScriptedController:
     def learn_from_operator(self, action: Action, result: MoveResult) -> None:
         self.operator_moves.append((action, result))
         if self.operator_driving and result is MoveResult.DONE:
-            self.operator_driving = False
+            if self.keep_takeover:
+                self.takeover_resolved = True
+            else:
+                self.operator_driving = False
+
+    def hand_back(self) -> None:
+        assert self.operator_driving, "hand_back without a take-over"
+        self.operator_driving = self.takeover_resolved = False
 
     def operator_tag(self) -> Tag | None:
         pose = self.belief.pose

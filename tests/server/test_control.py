@@ -30,7 +30,7 @@ def test_the_estop_is_set_by_anyone_and_reset_by_operators_only() -> None:
     latch = EStopLatch()
     watcher, operator = Client("w", Role.OBSERVER), Client("o", Role.OPERATOR)
     assert latch.engage(watcher) is True and latch.engage(operator) is False
-    with pytest.raises(CommandError, match="reset_estop") as refused:
+    with pytest.raises(CommandError, match="presses Reset e-stop") as refused:
         latch.require_clear("teleop forward")
     assert refused.value.code == "estopped"
     with pytest.raises(NotPermittedError):

@@ -40,14 +40,18 @@ def served() -> Iterator[tuple[int, subprocess.Popen[str]]]:
 
 
 async def _drive_until_free(ws: WsClient) -> None:
-    """After a takeover: drive (turning, then forward) until the controller has it back."""
+    """After a takeover: drive (turning, then forward) until a move went through, then hand
+    back to the robot (the take-over lasts until then)."""
     for step in range(40):
         action = "forward" if step % 2 else "rotate_left"
         reply = await ws.request({"type": "teleop", "action": action})
         state = await ws.state_after(reply["id"])
-        if not state["operator_driving"]:
+        assert state["operator_driving"], "the robot took the driving back by itself"
+        if state["takeover_resolved"]:
+            assert (await ws.request({"type": "hand_back"}))["type"] == "ack"
+            await ws.expect("state", lambda m: not m["operator_driving"])
             return
-    raise AssertionError("the controller never took the robot back")
+    raise AssertionError("no move of the take-over went through")
 
 
 async def _answer(ws: WsClient, prompt: dict[str, Any]) -> str:

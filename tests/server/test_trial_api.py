@@ -54,7 +54,7 @@ def test_the_websocket_starts_and_ends_a_trial_and_refuses_what_is_not_allowed()
 
             assert (await ws.request({"type": "start_trial"}))["type"] == "ack"
             started = await ws.expect("event", lambda m: m["kind"] == "trial_started")
-            assert started["data"]["by"].startswith("operator#")
+            assert started["data"]["by"] == "Operator"
             assert started["data"]["mode"] == "teleop"
             running = await ws.expect("state", lambda m: _trial(m)["state"] == "running")
             assert _trial(running)["started_at"] == started["time"]
@@ -69,7 +69,7 @@ def test_the_websocket_starts_and_ends_a_trial_and_refuses_what_is_not_allowed()
             ended = await watcher.expect("event", lambda m: m["kind"] == "trial_ended")
             summary = ended["data"]["summary"]
             assert ended["data"]["reason"] == "operator"
-            assert ended["data"]["by"].startswith("operator#")
+            assert ended["data"]["by"] == "Operator"
             assert summary["moves"] == 1 and summary["operator_moves"] == 1
             assert summary["elapsed_s"] >= 0.2
             assert summary["victims_in_scene"] == 0 and summary["false_tags"] == 0
@@ -109,7 +109,7 @@ def test_rest_reads_starts_and_ends_the_trial_with_the_same_refusals() -> None:
 
             started = await call("POST", "/api/trial/start", OPERATOR)
             assert started.status_code == 200 and started.json()["state"] == "running"
-            assert started.json()["started_by"].startswith("rest#")
+            assert started.json()["started_by"] == "Operator (REST)"
             twice = await call("POST", "/api/trial/start", EXPERIMENTER)
             assert twice.status_code == 409 and twice.json()["code"] == "trial_running"
             while not console.driver.moves:

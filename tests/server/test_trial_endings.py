@@ -184,7 +184,7 @@ def test_the_recorder_stores_the_trials_start_and_end_with_its_summary(tmp_path:
     started, ended = (
         next(i for i in items if i.kind == kind) for kind in ("trial_started", "trial_ended")
     )
-    assert started.payload["data"]["by"].startswith("op#")
+    assert started.payload["data"]["by"] == "op"
     assert ended.payload["data"]["reason"] == "operator"
     assert ended.payload["data"]["summary"] == dataclasses.asdict(summary)
     # Every recorded state says where the trial was: waiting, running, then ended.

@@ -135,6 +135,8 @@ def test_end_freezes_the_counts_and_the_summary_says_what_the_trial_did() -> Non
         await until("the takeover prompt", lambda: runtime.open_prompt is not None)
         await runtime.commands.answer(operator, 1, PromptResponse.TAKE_CONTROL)
         await runtime.commands.teleop(operator, Action.ROTATE_RIGHT)
+        await until("the operator's step", lambda: runtime.counts["operator_moves"] == 1)
+        await runtime.commands.hand_back(operator)  # a take-over lasts until then
         await until("the robot drives again", lambda: runtime.counts["moves"] >= 6)
         summary = await runtime.trials.end(operator)
         counts = dict(runtime.counts)

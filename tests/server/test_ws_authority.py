@@ -75,7 +75,7 @@ def test_one_driver_at_a_time_and_the_experimenter_takes_from_anyone() -> None:
         ):
             assert (await first.request({"type": "take_control"}))["type"] == "ack"
             held = await second.request({"type": "take_control"})
-            assert held["code"] == "control_held" and "release_control" in held["detail"]
+            assert held["code"] == "control_held" and "release it first" in held["detail"]
             drive = await second.request({"type": "teleop", "action": "forward"})
             assert drive["code"] == "not_in_control"
             release = await second.request({"type": "release_control"})
@@ -88,7 +88,7 @@ def test_one_driver_at_a_time_and_the_experimenter_takes_from_anyone() -> None:
                 "event",
                 lambda m: m["kind"] == "control_changed" and m["data"]["role"] == "experimenter",
             )
-            assert taken["data"]["previous"].startswith("operator#")
+            assert taken["data"]["previous"] == "Operator"
             state = await first.expect("state", lambda m: m["control"]["role"] == "experimenter")
             assert state["control"]["you"] is False
             late = await first.request({"type": "teleop", "action": "forward"})
@@ -140,7 +140,7 @@ def test_the_estop_latches_until_an_operator_resets_it() -> None:
             await ws.expect("event", lambda m: m["kind"] == "estop_changed")
             await ws.expect("state", lambda m: m["estop"])
             refused = await ws.request({"type": "teleop", "action": "forward"})
-            assert refused["code"] == "estopped" and "reset_estop" in refused["detail"]
+            assert refused["code"] == "estopped" and "Reset e-stop" in refused["detail"]
             assert (await watcher.request({"type": "reset_estop"}))["code"] == (
                 "observer_cannot_reset"
             )

@@ -58,7 +58,7 @@ def test_the_operator_drives_tags_and_gets_acks_and_state() -> None:
             ] == "ack"
             assert (await ws.request({"type": "take_control"}))["type"] == "ack"
             state = await ws.expect("state", lambda m: m["control"]["you"])
-            assert state["control"]["holder"].startswith("gamepad#")
+            assert state["control"]["holder"] == "gamepad"
             reply = await ws.request({"type": "teleop", "action": "forward"})
             assert reply == {"type": "ack", "id": reply["id"], "of": "teleop"}
             moved = await ws.expect(
@@ -266,7 +266,7 @@ def test_a_prompt_is_published_answered_once_and_closed_for_everyone() -> None:
     run(main())
 
 
-def test_a_takeover_prompt_hands_driving_to_the_operator_until_a_move_succeeds() -> None:
+def test_a_takeover_prompt_hands_driving_to_the_operator_until_they_hand_back() -> None:
     takeover = Prompt(1, PromptKind.TAKEOVER, "stuck twice on rubble")
     console = make_console(
         mode=Mode.SEMI_AUTO, script=[takeover, ActionDecision(Action.ROTATE_LEFT)]
@@ -280,16 +280,25 @@ def test_a_takeover_prompt_hands_driving_to_the_operator_until_a_move_succeeds()
             await ws.request(
                 {"type": "prompt_response", "prompt_id": 1, "response": "take_control"}
             )
-            await ws.expect("state", lambda m: m["operator_driving"])
-            await ws.request({"type": "teleop", "action": "forward"})
-            await ws.expect(
-                "event", lambda m: m["kind"] == "move_finished" and m["data"]["by"] == "operator"
-            )
+            await ws.expect("state", lambda m: m["operator_driving"] and m["driving"] == "operator")
+            for step in ("forward", "rotate_left"):  # the first move going through ends nothing
+                reply = await ws.request({"type": "teleop", "action": step})
+                assert reply["type"] == "ack", reply
+                state = await ws.state_after(reply["id"])
+                assert state["operator_driving"] and state["control"]["you"]
+            assert state["takeover_resolved"] and not console.controller.feedbacks
+            assert (await ws.request({"type": "hand_back"}))["type"] == "ack"
+            await ws.expect("event", lambda m: m["kind"] == "handed_back")
             await ws.expect(
                 "event",
                 lambda m: m["kind"] == "move_finished" and m["data"]["by"] == "controller",
             )
-        assert console.controller.operator_moves[0][0] is Action.FORWARD
+            again = await ws.request({"type": "hand_back"})
+            assert again["code"] == "no_takeover" and "robot drives already" in again["detail"]
+        assert [a for a, _ in console.controller.operator_moves] == [
+            Action.FORWARD,
+            Action.ROTATE_LEFT,
+        ]
 
     run(main())
 
@@ -322,6 +331,7 @@ def test_the_schema_covers_every_client_message_type() -> None:
         "tag",
         "take_control",
         "release_control",
+        "hand_back",
         "prompt_response",
         "set_mode",
         "set_weights",

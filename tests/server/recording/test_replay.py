@@ -146,6 +146,7 @@ def record_session(path: Path) -> tuple[Console, list[Moment]]:
         moves = runtime.counts["operator_moves"]
         await drive(runtime, operator, Action.ROTATE_LEFT)
         await until("the operator's step", lambda: runtime.counts["operator_moves"] > moves)
+        await runtime.commands.hand_back(operator)  # a take-over lasts until then
         await until("the robot to drive itself again", lambda: runtime.snapshot().done)
         moments.append(await moment("the session over", runtime, heard))
         await runtime.commands.set_mode(operator, Mode.TELEOP)
@@ -224,7 +225,7 @@ def test_the_moments_differ_so_the_comparison_means_something(
     assert by_name["teleop, control released"].mode is Mode.TELEOP
     assert by_name["the session over"].mode is Mode.SEMI_AUTO
     holder = by_name["takeover prompt"].holder
-    assert holder is not None and holder.startswith("tester#")
+    assert holder == "tester"
     assert len({m.cells for m in moments}) >= 3  # the map grew between them
 
 
