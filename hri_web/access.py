@@ -12,6 +12,7 @@ where a wrong one counts against the browser's address like any other.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from urllib.parse import parse_qs, urlsplit
 
@@ -19,7 +20,7 @@ import viser
 
 from hri_web.upstream import CLIENT_ADDRESS_HEADER
 from server.api.gate import FrontDoor
-from server.control import Role
+from server.api.protocol import CLIENT_NAME_PATTERN
 from server.errors import AuthError, TooManyAttemptsError
 from server.settings import Tokens
 
@@ -95,9 +96,10 @@ class TokenGate:
         client: viser.ClientHandle,
         door: FrontDoor,
         address: str,
-        admit: Callable[[Role], None],
+        admit: Callable[..., None],
         *,
         wrong: bool = False,
+        ask_name: bool = False,
     ) -> None:
         self.client = client
         self.door = door
@@ -113,6 +115,12 @@ class TokenGate:
                 + ("\n\n**The token in the link is not one of this console's.**" if wrong else "")
             )
             self.field = gui.add_text("Token", "")
+            # The name the others see (else "Operator", "Observer 2"): admit(role, name).
+            self.name = (
+                gui.add_text("Your name (optional)", "", hint="shown to the others")
+                if ask_name
+                else None
+            )
             self.enter = gui.add_button("Enter", color="blue")
         self.enter.on_click(self._entered)
 
@@ -131,8 +139,20 @@ class TokenGate:
         except AuthError:
             self._tell("Wrong token", "That is not one of this console's tokens.")
             return False
+        if self.name is None:
+            self.folder.remove()
+            self._admit(role)
+            return True
+        name = self.name.value.strip()
+        if name and not re.fullmatch(CLIENT_NAME_PATTERN, name):
+            self._tell(
+                "Name not allowed",
+                "Use 1 to 40 letters, digits, spaces, '.', '_' or '-', starting with a "
+                "letter or digit; or leave it empty.",
+            )
+            return False
         self.folder.remove()
-        self._admit(role)
+        self._admit(role, name or None)
         return True
 
     def _tell(self, title: str, body: str) -> None:

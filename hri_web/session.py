@@ -29,6 +29,7 @@ from hri_web.access import TokenGate, address_of_connection, token_of_connection
 from hri_web.keepalive import KEEPALIVE_JS, KEEPALIVE_PATH
 from hri_web.mirror import Changes, ConsoleMirror
 from hri_web.panels.control import ControlPanel
+from hri_web.panels.driving import DrivingBanner, you_drive
 from hri_web.panels.map import MapView, legend_html
 from hri_web.panels.prompts import PromptPanel
 from hri_web.panels.sensors import IrPanel, SensorPanel
@@ -40,6 +41,7 @@ from server.control import Client, Role
 from server.deliberation.decisions import Mode, PromptResponse
 from server.deliberation.exploration import ExplorationWeights
 from server.events import StateSnapshot
+from server.runtime.commands import MOVE_WORDS
 
 if TYPE_CHECKING:
     from hri_web.console import ConsoleRates, ViserConsole
@@ -64,7 +66,9 @@ class TabViews:
         gui = client.gui
         gui.main_panel.dock_right()
         gui.main_panel.set_width(rates.panel_width)
-        # The banner first: a robot fault or a reconnect is the first thing a tab shows.
+        # Who drives, first of all (red while the e-stop is latched), then a robot fault or
+        # a reconnect.
+        self.driving = DrivingBanner(gui)
         self.alert = AlertPanel(gui, tab, may_answer=role.may_drive)
         # Then the trial: why the robot stands still before Start, and the summary after End.
         self.trial = TrialPanel(gui, tab, may_run=role.may_drive, order=0.5)
@@ -205,7 +209,9 @@ class TabView:
             views.snapshot = changes.snapshot
             if views.control is not None:
                 you = changes.snapshot.holder == self.label
-                views.control.apply(changes.snapshot, you)
+                views.control.apply(
+                    changes.snapshot, you, drives=you_drive(changes.snapshot, self.label)
+                )
         if changes.weights is not None and views.control is not None:
             views.control.apply_weights(*changes.weights)
         frame = changes.frame or mirror.frame
@@ -222,6 +228,7 @@ class TabView:
             if frame is not None:
                 views.map.apply_pose(frame.pose)
             views.map.apply_place(self._place)
+        views.driving.apply(snapshot, self.label)
         views.alert.apply(snapshot)
         views.trial.apply(snapshot)
         views.status.apply(snapshot, frame, self.label)
@@ -258,20 +265,21 @@ class ConsoleSession(TabView):
         else:
             address = address_of_connection(console.server, client)
             self.gate = TokenGate(
-                client, console.door, address, self.admit, wrong=token is not None
+                client, console.door, address, self.admit, wrong=token is not None, ask_name=True
             )
 
     @property
     def label(self) -> str:
-        """The runtime's name for this tab (``viser#7 (operator)``), once let in."""
+        """The runtime's name for this tab (``Operator``, ``Observer 2``, a typed name)."""
         return self.runtime_client.label if self.runtime_client else "viser (no token)"
 
-    def admit(self, role: Role) -> None:
-        """Let the tab in with ``role``: a runtime client, its views, the whole picture."""
+    def admit(self, role: Role, name: str | None = None) -> None:
+        """Let the tab in with ``role`` (and the ``name`` typed at the token prompt): a
+        runtime client, its views, the whole picture."""
         runtime = self.console.runtime
 
         async def connect() -> Client:
-            return runtime.connect("viser", role, keepalive=True, video=True)
+            return runtime.connect(name, role, keepalive=True, video=True)
 
         self.role = role
         self.runtime_client = self.console.commands.call(connect)
@@ -336,11 +344,16 @@ class ConsoleSession(TabView):
         """Let go of driving control (a step under way stops)."""
         return self._command("Release control", self.console.runtime.commands.release_control)
 
+    def hand_back(self) -> bool:
+        """After a take-over: give the driving back to the robot."""
+        return self._command("Hand back to robot", self.console.runtime.commands.hand_back)
+
     def teleop(self, action: str) -> bool:
-        """One step, or stop now."""
+        """One step, or stop now (a refusal says why, in plain words)."""
         runtime = self.console.runtime
         chosen = Action(action)
-        return self._command(f"Teleop {action}", lambda c: runtime.commands.teleop(c, chosen))
+        what = MOVE_WORDS.get(chosen, "Stop").capitalize()
+        return self._command(what, lambda c: runtime.commands.teleop(c, chosen))
 
     def tag(self) -> bool:
         """Tag a victim in the cell ahead (when the operator drives)."""

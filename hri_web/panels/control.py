@@ -44,6 +44,7 @@ class Commands(Protocol):
 
     def take_control(self) -> bool: ...
     def release_control(self) -> bool: ...
+    def hand_back(self) -> bool: ...
     def teleop(self, action: str) -> bool: ...
     def tag(self) -> bool: ...
     def estop(self) -> bool: ...
@@ -88,13 +89,18 @@ class ControlPanel:
         self.take.on_click(_call(commands.take_control))
         self.release = gui.add_button("Release control", color="gray", visible=False)
         self.release.on_click(_call(commands.release_control))
-        self.drive = gui.add_button_group("Drive", list(_DRIVE_BUTTONS), disabled=not may_drive)
+        self.hand_back = gui.add_button(
+            "Hand back to robot",
+            color="teal",
+            visible=False,
+            hint="the robot drives itself again from where it stands",
+        )
+        self.hand_back.on_click(_call(commands.hand_back))
+        self.drive = gui.add_button_group("Drive", list(_DRIVE_BUTTONS), disabled=True)
         self.drive.on_click(self._drive_button)
         self.stop = gui.add_button("■ Stop (Space)", color="dark", disabled=not may_drive)
         self.stop.on_click(_call(lambda: commands.teleop("stop")))
-        self.tag = gui.add_button(
-            "Tag victim ahead (T)", color="green", disabled=not may_drive, hint=no
-        )
+        self.tag = gui.add_button("Tag victim ahead (T)", color="green", disabled=True, hint=no)
         self.tag.on_click(_call(commands.tag))
         self.keys = gui.add_markdown(
             "Keys: **W/↑** forward · **S/↓** back · **A/←** turn left · **D/→** turn right · "
@@ -128,6 +134,7 @@ class ControlPanel:
             tag.on_trigger(_call(commands.tag))
             self.hotkeys.append(tag)
         self._you = False
+        self._drives = False
 
     def _drive_button(self, event: Any) -> None:
         action = _DRIVE_BUTTONS.get(str(event.target.value))
@@ -144,12 +151,23 @@ class ControlPanel:
                 float(self.w_l.value), float(self.w_p.value), float(self.w_q.value)
             )
 
-    def apply(self, snapshot: StateSnapshot, you: bool) -> None:
-        """Follow the console's state: who holds control, the mode."""
+    def apply(self, snapshot: StateSnapshot, you: bool, *, drives: bool | None = None) -> None:
+        """Follow the console's state: who holds control, the mode; the drive buttons are
+        on only while this client's keys move the robot (``drives``; ``None``: ``you``)."""
+        drives = you if drives is None else drives
         if you != self._you or self.take.visible == you:
             self._you = you
             self.take.visible = not you
             self.release.visible = you and self.may_drive
+        takeover = snapshot.operator_driving and snapshot.mode.value != "teleop"
+        handing = self.may_drive and takeover and you
+        if self.hand_back.visible != handing:
+            self.hand_back.visible = handing
+        drives = drives and self.may_drive
+        if drives != self._drives:
+            self._drives = drives
+            self.drive.disabled = not drives
+            self.tag.disabled = not drives
         # Follow changes of the console's mode, not every state: the render thread would
         # otherwise put back the old mode between viser taking the operator's choice and
         # `_mode_changed` reading it, and the choice would be lost.

@@ -14,6 +14,7 @@ from typing import Any, Protocol
 
 import viser
 
+from hri_web.panels.driving import banner_of, you_drive
 from hri_web.panels.trial import clock_text, trial_line
 from hri_web.text import markdown_text
 from robot_bridge.types import SensorFrame
@@ -50,23 +51,28 @@ def alert_text(snapshot: StateSnapshot | None) -> str:
 
 def status_text(snapshot: StateSnapshot | None, frame: SensorFrame | None, you: str) -> str:
     """Mode, who drives, bridge and link, wheels, battery, e-stop (markdown; every value
-    from outside escaped)."""
+    from outside escaped). It says "you" only while your keys move the robot."""
     if snapshot is None:
         return "Waiting for the robot …"
     holder = markdown_text(snapshot.holder) if snapshot.holder else "nobody"
-    if snapshot.holder is not None and snapshot.holder == you:
-        holder += " — **you**"
+    if you_drive(snapshot, you):
+        holder += " — **you** drive"
+    elif snapshot.holder is not None and snapshot.holder == you:
+        holder += " (this tab; the robot drives, you answer its prompts)"
     moving = snapshot.moving or (frame is not None and frame.moving)
     battery = "—"
     if frame is not None and frame.battery_mv is not None:
         battery = f"{frame.battery_mv / 1000:.2f} V"
-    estop = "🟥 **LATCHED**" if snapshot.estop else "clear"
-    driving = " (operator drives after a takeover)" if snapshot.operator_driving else ""
+    by = f" (by {markdown_text(snapshot.estop_by)})" if snapshot.estop_by else ""
+    estop = f"**LATCHED**{by}" if snapshot.estop else "clear"
+    banner = banner_of(snapshot, you)
+    driving = f"Driving: **{markdown_text(banner.headline)}**  " if banner else ""
     link = markdown_text(snapshot.link.value)
     return "\n".join(
         [
             trial_line(snapshot.trial),
-            f"Mode: **{markdown_text(snapshot.mode.value)}**{driving}  ",
+            driving,
+            f"Mode: **{markdown_text(snapshot.mode.value)}**  ",
             f"Control: {holder}  ",
             f"Bridge: {markdown_text(snapshot.driver)} · link **{link}**  ",
             f"Wheels: {'**moving**' if moving else 'stopped'}  ",

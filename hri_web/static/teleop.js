@@ -44,6 +44,9 @@
     $("token-form").addEventListener("submit", (event) => {
       event.preventDefault();
       const value = $("token-input").value.trim();
+      const name = $("name-input").value.trim();
+      if (name) window.sessionStorage.setItem("hri-name", name);
+      else window.sessionStorage.removeItem("hri-name");
       if (value) window.location.search = "?token=" + encodeURIComponent(value);
     });
     return;
@@ -65,7 +68,13 @@
       if (send({ type: "teleop", action: "stop" }) !== null) teleop.sent.stop++;
       return;
     }
-    if (!teleop.you) return;
+    if (!youDrive()) {
+      const s = teleop.last;
+      if (s && !teleop.warned) log(drivingOf(s).detail);
+      teleop.warned = true;
+      return;
+    }
+    teleop.warned = false;
     if (teleop.pending !== null && Date.now() - teleop.pendingSince < 3000) return;
     teleop.pending = send({ type: "teleop", action });
     teleop.pendingSince = Date.now();
@@ -82,7 +91,7 @@
     const holder = teleop.last ? teleop.last.control.holder : null;
     if (!teleop.you) {
       if (holder) {
-        log(`${holder} holds control and answers prompts; take control first`);
+        log(`${holder} holds control and answers the prompts`);
         return true;
       }
       send({ type: "take_control" });
@@ -109,11 +118,70 @@
     }
   }
 
+  // Who drives: the state's one driving state, said as every console tab says it.
+  function youDrive() {
+    const s = teleop.last;
+    return Boolean(s && s.driving === "operator" && s.control.you);
+  }
+
+  function drivingOf(s) {
+    const takeover = s.operator_driving && s.mode !== "teleop";
+    switch (s.driving) {
+      case "estopped":
+        return { title: "E-STOPPED" + (s.estop_by ? ` by ${s.estop_by}` : ""),
+          detail: "Nothing moves; every drive control is off until an operator or the " +
+            "experimenter presses Reset e-stop." };
+      case "waiting_for_start":
+        return { title: "WAITING FOR START",
+          detail: "The robot does not move until an operator or the experimenter presses Start." };
+      case "trial_ended":
+        return { title: "TRIAL ENDED", detail: "The robot stands still; a new trial starts it again." };
+      case "operator":
+        if (s.control.you) {
+          return { title: "YOU ARE DRIVING", who: "you", detail: !takeover
+            ? "Teleop: your keys and buttons move the robot."
+            : s.takeover_resolved
+              ? "Take-over: your move went through. Press Hand back to robot when the robot may go on."
+              : "Take-over: you drive until you press Hand back to robot." };
+        }
+        return { title: `${(s.control.holder || "an operator").toUpperCase()} IS DRIVING`,
+          who: "other", detail: "Your keys are refused while they drive." };
+      case "nobody":
+        return { title: "NOBODY IS DRIVING", detail: takeover
+          ? "A take-over waits for its driver: press Take control to drive, or hand back to the robot."
+          : "Teleop mode: press Take control to drive." };
+      default:
+        return { title: `ROBOT DRIVING (${s.mode})`, detail: s.mode === "semi_auto"
+          ? "The robot drives itself and asks you when it needs you; your keys are refused."
+          : "The robot drives itself and asks nothing; your keys are refused." };
+    }
+  }
+
+  function renderDriving() {
+    const s = teleop.last;
+    if (!s) return;
+    const shown = drivingOf(s);
+    $("driving").className = `${s.driving} ${shown.who || ""}`;
+    $("driving").dataset.driving = s.driving;
+    $("driving-title").textContent = shown.title;
+    $("driving-detail").textContent = shown.detail;
+    const drives = youDrive();
+    for (const button of document.querySelectorAll(".drive button")) {
+      if (button.dataset.action !== "stop") button.disabled = !drives;
+    }
+    $("tag").disabled = !drives && !teleop.prompt;
+    $("hand-back").style.display = s.operator_driving && s.mode !== "teleop" && s.control.you
+      ? "" : "none";
+    if (document.activeElement !== $("mode")) $("mode").value = s.mode;
+  }
+
   function renderStatus() {
     const s = teleop.last;
     if (!s) return;
     const pose = s.pose ? `(${s.pose.x}, ${s.pose.y}) facing ${s.pose.heading}` : "unknown";
-    const holder = s.control.holder ? s.control.holder + (s.control.you ? " — you" : "") : "nobody";
+    let holder = s.control.holder || "nobody";
+    if (youDrive()) holder += " — you";
+    else if (s.control.you) holder += " (this page; the robot drives, you answer its prompts)";
     fill($("status"), [
       "Mode ", { text: s.mode }, " · control: ", { text: holder }, "\n",
       `Pose ${pose} · `, s.moving ? { text: "moving" } : "stopped", "\n",
@@ -123,6 +191,7 @@
     $("status").dataset.pose = s.pose ? `${s.pose.x},${s.pose.y},${s.pose.heading}` : "";
     $("take").disabled = s.control.you;
     $("release").disabled = !s.control.you;
+    renderDriving();
   }
 
   // The robot's faults and a reconnect to confirm, at the top of the page. The fault's text
@@ -190,6 +259,13 @@
     $("trial-end").style.display = state === "running" ? "" : "none";
   }
 
+  // The answers in plain words (the protocol's values stay on the wire).
+  const ANSWER_WORDS = { tag: "Tag victim", reject: "Reject", take_control: "Take control",
+    N: "North", E: "East", S: "South", W: "West" };
+  const PROMPT_WORDS = { victim: "a possible victim", direction: "which way to search",
+    takeover: "the robot needs you to drive" };
+  const TAKEOVER_WORDS = { take_control: "Take control (you drive)", reject: "Let the robot retry" };
+
   function renderPrompt() {
     const box = $("prompt");
     const prompt = teleop.prompt;
@@ -202,7 +278,8 @@
     const p = prompt.p === null ? "" : ` · p = ${prompt.p.toFixed(2)}`;
     const cell = prompt.cell ? ` · cell (${prompt.cell[0]}, ${prompt.cell[1]})` : "";
     fill(box, [
-      { text: `Prompt ${prompt.prompt_id}: ${prompt.kind}` }, `${p}${cell}`, "\n",
+      { text: `Prompt ${prompt.prompt_id}: ${PROMPT_WORDS[prompt.kind] || prompt.kind}` },
+      `${p}${cell}`, "\n",
       { tag: "span", text: prompt.reason, className: "reason" },
     ]);
     const row = document.createElement("div");
@@ -210,7 +287,9 @@
     box.appendChild(row);
     for (const option of prompt.options) {
       const button = document.createElement("button");
-      button.textContent = option;
+      button.textContent = (prompt.kind === "takeover" ? TAKEOVER_WORDS : ANSWER_WORDS)[option]
+        || option;
+      button.dataset.response = option;
       button.addEventListener("click", () => answer(option));
       row.appendChild(button);
     }
@@ -220,7 +299,11 @@
     switch (message.type) {
       case "welcome":
         teleop.welcome = message;
-        send({ type: "hello", client: "teleop page", version: "1" });
+        // The name typed at the token prompt, if any (else the console names the page
+        // "Operator", "Operator 2" …).
+        if (window.sessionStorage.getItem("hri-name")) {
+          send({ type: "hello", client: window.sessionStorage.getItem("hri-name"), version: "1" });
+        }
         log(`connected as ${message.role}`);
         break;
       case "state":
@@ -248,7 +331,7 @@
       case "error":
         teleop.errors.push(message);
         if (message.of === "teleop" && message.id === teleop.pending) teleop.pending = null;
-        log(`${message.code}: ${message.detail}`);
+        log(message.detail);
         break;
       case "event":
         if (message.kind === "deadman_stop") log(`deadman stop: ${message.data.detail}`);
@@ -258,6 +341,10 @@
         if (message.kind === "link_reconnected") log("robot link back: confirm the reconnect");
         if (message.kind === "trial_started") log(`trial started by ${message.data.by}`);
         if (message.kind === "trial_ended") log(`trial ended: ${message.data.reason}`);
+        if (message.kind === "handed_back") log(`${message.data.by} handed back to the robot`);
+        if (message.kind === "estop_changed") {
+          log(message.data.latched ? `e-stop set by ${message.data.by}` : "e-stop reset");
+        }
         break;
       default:
         break;
@@ -279,6 +366,15 @@
   // -- buttons and keyboard -------------------------------------------------------------------
   $("take").addEventListener("click", () => send({ type: "take_control" }));
   $("release").addEventListener("click", () => send({ type: "release_control" }));
+  $("hand-back").addEventListener("click", () => send({ type: "hand_back" }));
+  // Changing the mode needs control: with nobody holding it the page takes it first (the
+  // server handles the two messages in order).
+  $("mode").addEventListener("change", () => {
+    const s = teleop.last;
+    if (s && !s.control.you && !s.control.holder) send({ type: "take_control" });
+    send({ type: "set_mode", mode: $("mode").value });
+    $("mode").blur();
+  });
   $("tag").addEventListener("click", () => answer("tag") || send({ type: "tag" }));
   $("estop").addEventListener("click", () => send({ type: "estop" }));
   $("trial-start").addEventListener("click", () => send({ type: "start_trial" }));

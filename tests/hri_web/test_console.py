@@ -104,7 +104,7 @@ def test_take_control_then_keys_move_the_robot_and_estop_stops_it(
     # wait as long as for the page itself (the server's answer is checked just below).
     expect(button(page, "Release control")).to_be_visible(timeout=LOAD_MS)
     expect(page.get_by_text("— you")).to_be_visible(timeout=LOAD_MS)
-    assert served.status()["holder"].startswith("viser#")
+    assert served.status()["holder"] == "Operator"
 
     press(page, "d")  # turn right
     wait_for("the robot to turn", lambda: pose(served)[2] != start[2])
@@ -126,13 +126,13 @@ def test_take_control_then_keys_move_the_robot_and_estop_stops_it(
 
     button(page, "E-STOP").click()
     wait_for("the e-stop to latch", lambda: served.status()["estop"])
-    expect(page.get_by_text("LATCHED", exact=True)).to_be_visible()
+    expect(page.get_by_text("LATCHED", exact=True).first).to_be_visible()
     stopped = pose(served)
     for key in ("w", "w", "a"):
         press(page, key)
     # Every key is answered (refused) before the robot is looked at.
-    expect(page.get_by_text("Teleop forward refused")).to_have_count(2)
-    expect(page.get_by_text("Teleop rotate_left refused")).to_be_visible()
+    expect(page.get_by_text("Moving forward refused", exact=True)).to_have_count(2)
+    expect(page.get_by_text("Turning left refused", exact=True)).to_be_visible()
     assert pose(served) == stopped, "the robot moved with the e-stop latched"
     shot(page, "console-estop")
     assert moved != start

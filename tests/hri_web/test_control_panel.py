@@ -65,7 +65,7 @@ def panel(commands: FakeCommands) -> tuple[ControlPanel, FakeHandle]:
 
 
 def state(mode: str) -> Any:
-    return SimpleNamespace(mode=Mode(mode), holder="operator")
+    return SimpleNamespace(mode=Mode(mode), holder="operator", operator_driving=False)
 
 
 def test_a_state_drawn_between_the_choice_and_its_callback_does_not_undo_the_choice() -> None:

@@ -57,12 +57,14 @@ def test_a_direction_prompt_then_a_takeover_prompt(page: Page, in_process_factor
     wait_for("the take-over", lambda: len(console.controller.answers) == 2)
     assert console.controller.answers[1] == (4, PromptResponse.TAKE_CONTROL)
     holder = console.runtime.control.holder
-    assert holder is not None and holder.label.startswith("viser#")
+    assert holder is not None and holder.label == "Operator"
     assert console.runtime.operator_may_drive
     expect(button(page, "Release control")).to_be_visible()
 
-    press(page, "w")  # the operator drives; a step that succeeds hands the robot back
+    press(page, "w")  # the operator drives until they hand back
     wait_for("the operator's step", lambda: console.controller.operator_moves)
+    assert console.runtime.operator_may_drive
+    button(page, "Hand back to robot").click()
     wait_for("control back to the robot", lambda: not console.runtime.operator_may_drive)
     assert console.runtime.counts["answers"] == 2
     shot(page, "console-after-takeover")

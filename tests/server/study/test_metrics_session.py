@@ -77,6 +77,8 @@ def scripted_trial(path: Path) -> tuple[Console, dict[str, Any]]:
                 await runtime.commands.answer(operator, prompt.id, answers[prompt.kind])
                 if prompt.kind is PromptKind.TAKEOVER:
                     await runtime.commands.teleop(operator, Action.FORWARD)
+            if runtime.snapshot().takeover_resolved:  # the step went through: hand back
+                await runtime.commands.hand_back(operator)
             if runtime.snapshot().done:
                 break
             await asyncio.sleep(0.005)
