@@ -166,7 +166,7 @@ class ControlPanel:
         drives = drives and self.may_drive
         if drives != self._drives:
             self._drives = drives
-            self.drive.disabled = not drives
+            _set_group_disabled(self.drive, not drives)
             self.tag.disabled = not drives
         # Follow changes of the console's mode, not every state: the render thread would
         # otherwise put back the old mode between viser taking the operator's choice and
@@ -182,3 +182,14 @@ class ControlPanel:
         for slider, value in ((self.w_l, w_l), (self.w_p, w_p), (self.w_q, w_q)):
             if abs(float(slider.value) - value) > 1e-9:
                 slider.value = value  # type: ignore[misc]
+
+
+def _set_group_disabled(group: Any, disabled: bool) -> None:
+    """Disable or enable a button group. viser's handle refuses ``disabled = True`` (an
+    assert: "button groups cannot be disabled") though its browser side draws the prop, so
+    the prop's update is queued as viser does for any other one."""
+    queue = getattr(group, "_queue_update", None)
+    if queue is not None:
+        queue("disabled", disabled)
+    else:  # a stand-in GUI (tests)
+        group.disabled = disabled

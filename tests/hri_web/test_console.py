@@ -85,8 +85,9 @@ def test_the_console_loads_with_every_panel(page: Page, served: Served) -> None:
     expect(page.get_by_text("Mode: teleop")).to_be_visible()
     expect(page.get_by_text("Bridge: sim · link connected")).to_be_visible()
     expect(page.get_by_text("Coverage:")).to_be_visible()
-    for name in ("E-STOP", "Take control", "Reset e-stop", "▲ Fwd", "■ Stop (Space)"):
+    for name in ("E-STOP", "Take control", "Reset e-stop", "■ Stop (Space)"):
         expect(button(page, name)).to_be_enabled()
+    expect(button(page, "▲ Fwd")).to_be_disabled()  # on only while this tab drives
     for slider in ("w_l (terrain)", "w_p (neighbours)", "w_q (travel)"):
         expect(page.get_by_text(slider)).to_be_visible()
     assert page.locator("canvas").count() >= 1

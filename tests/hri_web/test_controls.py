@@ -132,7 +132,7 @@ def test_the_gamepads_a_tags_and_b_rejects_on_the_teleop_page(
     served = in_process_factory(console)
     page.add_init_script(FAKE_PAD)
     page.goto(served.page(f"/teleop?token={OPERATOR}"))
-    expect(page.locator("#prompt")).to_contain_text("Prompt 5: victim", timeout=15_000)
+    expect(page.locator("#prompt")).to_contain_text("Prompt 5: a possible victim", timeout=15_000)
     expect(page.locator("#pad")).to_contain_text("hold a bumper", timeout=5_000)
     shot(page, "teleop-victim-prompt")
 
@@ -142,7 +142,7 @@ def test_the_gamepads_a_tags_and_b_rejects_on_the_teleop_page(
     assert [t.cell for t in console.controller.tagged] == [(3, 1)]
     page.evaluate(f"window.__press({A}, false)")
 
-    expect(page.locator("#prompt")).to_contain_text("Prompt 6: victim")
+    expect(page.locator("#prompt")).to_contain_text("Prompt 6: a possible victim")
     page.evaluate(f"window.__press({B}, true)")
     wait_for("B to reject", lambda: len(console.controller.answers) == 2)
     assert console.controller.answers[1] == (6, PromptResponse.REJECT)
