@@ -80,6 +80,7 @@ class App:
                 ControllerConfig(prompt_wait=settings.prompt_wait, ask_direction_on_tie=True)
             ),
             seed=settings.seed,
+            keep_takeover=settings.takeover_until_hand_back,
         )
 
     def runtime_config(self) -> RuntimeConfig:

@@ -116,6 +116,10 @@ class Settings(BaseSettings):
     shows WAITING FOR OPERATOR and the time); ``park``, a victim or direction prompt is set
     aside and the robot goes on exploring, the answer applied when it comes (a take-over
     still waits: the robot is stuck)."""
+    takeover_until_hand_back: bool = True
+    """After accepting a take-over prompt the operator drives until they press "Hand back to
+    robot" (the paper's HC branch). ``False``: their first move that goes through hands the
+    driving back (the study's simulated operators, as the lab's do)."""
 
     deadman_s: float = Field(default=0.5, gt=0)
     """Silence of the driving client after which the robot gets an explicit STOP."""
