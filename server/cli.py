@@ -16,6 +16,7 @@ from server.robot_cmd import robot_check, robot_emulator
 from server.scene_cmd import scene_app, sim_app
 from server.sessions_cmd import sessions_app
 from server.study_cmd import study_app
+from server.sweep_cmd import sweep
 from server.train_cmd import train_command
 
 app = typer.Typer(
@@ -33,6 +34,7 @@ app.command("robot-check")(robot_check)
 app.command("evaluate")(evaluate)
 app.command("train")(train_command)
 app.command("replay")(replay)
+app.command("sweep")(sweep)
 
 
 @app.command("serve")

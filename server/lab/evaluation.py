@@ -14,15 +14,14 @@ and target rule over all-zero tables — the learning without its tables.
 
 Pure compute: scenes and policies come in as objects, records go out
 (``evaluation_stats.summarize`` turns them into the paper's figures). ``jobs > 1`` spreads
-the runs over a process pool; the records are the same as with one process.
+the runs over local worker processes, and an ``executor`` (``server.lab.executor``: local
+processes or a Ray cluster) wherever it says; the records are the same as with one process.
 """
 
 from __future__ import annotations
 
 import hashlib
-import multiprocessing
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal, cast
 
@@ -40,6 +39,7 @@ from server.deliberation.targeting import DirectionPicker, NearestFrontierPicker
 from server.deliberation.training_rules import TrainingRules
 from server.lab.episode import Measures, run_episode
 from server.lab.errors import EvaluationError
+from server.lab.executor import Executor, LocalExecutor, Outcome
 from server.lab.operators import SceneJudge, SimulatedOperator
 from sim.scene import Scene
 
@@ -57,6 +57,8 @@ __all__ = [
     "run_one",
     "run_seed",
     "select_cases",
+    "work_run",
+    "worker_state",
 ]
 
 ControllerName = Literal["maxq", "flat", "frontier", "frontier-rule", "maxq-untrained"]
@@ -305,22 +307,19 @@ def run_one(
     )
 
 
-# -- the process pool: each worker gets the scenes and the policy once --------------------------
-_WORKER: dict[str, Any] = {}
+# -- the workers: each gets the scenes and the policy once -------------------------------------
+def worker_state(context: tuple[Mapping[str, Scene], EvaluationConfig, bytes | None]) -> Any:
+    """A worker's state from the context ``evaluate`` ships: (scenes by name, config, the
+    policy as bytes); the policy is read back once per worker, not once per run."""
+    scenes, config, policy_bytes = context
+    policy = None if policy_bytes is None else Policy.from_bytes(policy_bytes, source="the policy")
+    return scenes, config, policy
 
 
-def _init_worker(
-    scenes: Mapping[str, Scene], config: EvaluationConfig, policy_bytes: bytes | None
-) -> None:
-    _WORKER["scenes"] = scenes
-    _WORKER["config"] = config
-    _WORKER["policy"] = (
-        None if policy_bytes is None else Policy.from_bytes(policy_bytes, source="the policy")
-    )
-
-
-def _work(spec: RunSpec) -> RunRecord:
-    return run_one(_WORKER["scenes"][spec.scene], spec, _WORKER["config"], _WORKER["policy"])
+def work_run(state: Any, spec: RunSpec) -> RunRecord:
+    """One run in a worker (``executor.Executor``'s ``work``)."""
+    scenes, config, policy = state
+    return run_one(scenes[spec.scene], spec, config, policy)
 
 
 def evaluate(
@@ -330,11 +329,14 @@ def evaluate(
     policy: Policy | None = None,
     jobs: int = 1,
     progress: Callable[[RunRecord], None] | None = None,
+    executor: Executor | None = None,
 ) -> list[RunRecord]:
     """Run the protocol; the records in ``plan_runs`` order. ``progress`` is called once per
-    finished run (in finishing order when ``jobs > 1``). Refuses, before any run, scenes
-    with the same name, a learned controller without a policy or a policy without its
-    tables (``PolicyError``), and ``jobs < 1``."""
+    finished run (in finishing order when ``jobs > 1``). The runs go to ``executor`` when one
+    is given, else to ``jobs`` local processes when ``jobs > 1``, else run here. Refuses,
+    before any run, scenes with the same name, a learned controller without a policy or a
+    policy without its tables (``PolicyError``), and ``jobs < 1``. A failed run ends the
+    evaluation with its error (a run whose worker died is run once more first)."""
     scene_list = list(scenes)
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs = {jobs!r}: must be a whole number, at least 1")
@@ -342,7 +344,7 @@ def evaluate(
     if config.needs_policy:
         _brain(config, policy, 0)  # PolicyError now, not in the first run
     by_name = {scene.name: scene for scene in scene_list}
-    if jobs == 1 or len(specs) == 1:
+    if executor is None and (jobs == 1 or len(specs) == 1):
         records = []
         for spec in specs:
             record = run_one(by_name[spec.scene], spec, config, policy)
@@ -350,25 +352,23 @@ def evaluate(
             if progress is not None:
                 progress(record)
         return records
-    # Spawn, not fork: the caller may hold threads (rich's progress refresher).
-    context = multiprocessing.get_context("spawn")
-    policy_bytes = None if policy is None else policy.to_bytes()
-    done: dict[int, RunRecord] = {}
-    with ProcessPoolExecutor(
-        max_workers=min(jobs, len(specs)),
-        mp_context=context,
-        initializer=_init_worker,
-        initargs=(by_name, config, policy_bytes),
-    ) as pool:
-        futures = {pool.submit(_work, spec): index for index, spec in enumerate(specs)}
-        try:
-            for future in as_completed(futures):
-                record = future.result()
-                done[futures[future]] = record
-                if progress is not None:
-                    progress(record)
-        except BaseException:
-            # A failed run (or Ctrl-C) ends the evaluation: do not wait for the queued runs.
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise
-    return [done[index] for index in range(len(specs))]
+    if executor is None:
+        executor = LocalExecutor(min(jobs, len(specs)))
+
+    def finished(outcome: Outcome[RunSpec, RunRecord]) -> None:
+        if not outcome.ok:
+            # A failed run ends the evaluation: the executor drops the queued runs.
+            if outcome.exception is not None:
+                raise outcome.exception
+            raise EvaluationError(f"run {outcome.unit} failed: {outcome.error}")
+        if progress is not None:
+            progress(cast(RunRecord, outcome.result))
+
+    outcomes = executor.run(
+        work_run,
+        specs,
+        context=(by_name, config, None if policy is None else policy.to_bytes()),
+        setup=worker_state,
+        on_outcome=finished,
+    )
+    return [cast(RunRecord, o.result) for o in outcomes]
