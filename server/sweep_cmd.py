@@ -142,8 +142,12 @@ def sweep(
     with Progress(*columns, TimeRemainingColumn(), console=err, transient=True) as progress:
         task = progress.add_task("runs", total=total, completed=len(skip))
 
+        reruns = []
+
         def heard(unit: Any, outcome: Any) -> None:
             output.add(unit, outcome)
+            if outcome.ok and outcome.attempts > 1:
+                reruns.append(unit)
             group = plan.groups[unit.group]
             done = "failed" if not outcome.ok else f"{outcome.result.steps} steps"
             progress.update(
@@ -169,6 +173,8 @@ def sweep(
     summary = output.finish()
     _print(out, summary)
     out.print(f"Wrote {len(output.runs)} runs and the summary to {json_path}", highlight=False)
+    if reruns:
+        out.print(f"{len(reruns)} unit(s) ran again after their worker died", highlight=False)
     if output.failed:
         err.print(f"[bold red]{len(output.failed)} unit(s) failed:[/]", highlight=False)
         for failure in output.failed.values():

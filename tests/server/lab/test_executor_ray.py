@@ -1,0 +1,74 @@
+"""The Ray executor on a local Ray instance (``ray.init(num_cpus=2)``): the same outcomes as
+the local executor, a sweep that gives the same runs bit for bit on both, and a Ray worker
+killed mid-unit. One instance for the module: starting Ray takes seconds."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import ray
+from ray import cloudpickle
+from typer.testing import CliRunner
+
+from server.cli import app
+from server.lab.executor import LocalExecutor
+from server.lab.executor_ray import RayExecutor
+from tests.server.lab import _executor_work as w
+from tests.server.lab.test_sweep import write_sweep
+
+
+@pytest.fixture(scope="module", autouse=True)
+def local_ray() -> Iterator[None]:
+    # The test helpers travel to Ray's workers by value (they are not an installed package).
+    cloudpickle.register_pickle_by_value(sys.modules[w.__name__])
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield
+    ray.shutdown()
+    cloudpickle.unregister_pickle_by_value(sys.modules[w.__name__])
+
+
+def test_ray_gives_the_local_executors_outcomes():
+    units = list(range(6))
+    on_ray = RayExecutor().run(w.offset, units, context=5, setup=w.add_ten)
+    local = LocalExecutor(2).run(w.offset, units, context=5, setup=w.add_ten)
+    assert [o.result for o in on_ray] == [o.result for o in local] == [15 + u for u in units]
+    refused = RayExecutor().run(w.refuse_three, units)
+    assert [o.error for o in refused if not o.ok] == ["ValueError: unit 3 is refused"]
+    assert "2 CPUs" in RayExecutor().describe()
+
+
+def test_a_ray_worker_killed_mid_unit_costs_the_unit_one_attempt_then_it_fails(tmp_path: Path):
+    units = ["ok-1", "once-a", "always-b", "ok-2"]
+    with w.Killer(tmp_path) as killer:
+        outcomes = RayExecutor().run(w.waits_to_be_killed, units, context=str(tmp_path))
+    by_unit = {o.unit: o for o in outcomes}
+    assert (by_unit["once-a"].result, by_unit["once-a"].attempts) == ("once-a done on attempt 2", 2)
+    failed = by_unit["always-b"]
+    assert not failed.ok and failed.attempts == 2
+    assert failed.error is not None and failed.error.startswith("its Ray worker died")
+    assert failed.error.endswith("on each of its 2 attempts")
+    assert by_unit["ok-1"].result == "ok-1 done" and by_unit["ok-2"].result == "ok-2 done"
+    assert sorted(killer.killed) == ["always-b.1.pid", "always-b.2.pid", "once-a.1.pid"]
+
+
+def test_a_sweep_gives_the_same_runs_on_both_executors_bit_for_bit(tmp_path: Path):
+    sweep = write_sweep(
+        tmp_path, controllers='["frontier", "maxq"]', seeds='"0-1"', cases='"equal"'
+    )
+    results = {}
+    for executor in ("local", "ray"):
+        out = tmp_path / f"{executor}.json"
+        args = ["sweep", str(sweep), "--executor", executor, "--jobs", "2", "--json", str(out)]
+        result = CliRunner().invoke(app, args, terminal_width=200)
+        assert result.exit_code == 0, result.output
+        results[executor] = json.loads(out.read_text())
+    local, on_ray = results["local"], results["ray"]
+    assert len(local["runs"]) == 2 * 2 * 2  # seeds × controllers × starts
+    assert local["runs"] == on_ray["runs"]
+    assert {r["base_seed"] for r in local["runs"]} == {0, 1}
+    assert local["summary"]["groups"] == on_ray["summary"]["groups"]
+    assert "local Ray instance (2 CPUs)" in on_ray["summary"]["config"]["executor"]
