@@ -1,6 +1,6 @@
 """The Ray executor on a local Ray instance (``ray.init(num_cpus=2)``): the same outcomes as
 the local executor, a sweep that gives the same runs bit for bit on both, and a Ray worker
-killed mid-unit. One instance for the module: starting Ray takes seconds."""
+killed mid-unit, and training seeds on both. One instance for the module: starting Ray takes seconds."""
 
 from __future__ import annotations
 
@@ -15,8 +15,11 @@ from ray import cloudpickle
 from typer.testing import CliRunner
 
 from server.cli import app
+from server.deliberation.policy import Policy
 from server.lab.executor import LocalExecutor
 from server.lab.executor_ray import RayExecutor
+from server.lab.sweep_train import train_units
+from server.lab.training import TrainingConfig
 from tests.server.lab import _executor_work as w
 from tests.server.lab.test_sweep import write_sweep
 
@@ -72,3 +75,23 @@ def test_a_sweep_gives_the_same_runs_on_both_executors_bit_for_bit(tmp_path: Pat
     assert {r["base_seed"] for r in local["runs"]} == {0, 1}
     assert local["summary"]["groups"] == on_ray["summary"]["groups"]
     assert "local Ray instance (2 CPUs)" in on_ray["summary"]["config"]["executor"]
+
+
+def test_training_seeds_give_the_same_tables_on_both_executors():
+    config = TrainingConfig(trials=2, width=8, height=8, max_steps=100, eval_scenes=0)
+    seen: list[tuple[int, str]] = []
+    local = train_units(LocalExecutor(2), ["maxq"], [0, 1], config)
+    on_ray = train_units(
+        RayExecutor(),
+        ["maxq"],
+        [0, 1],
+        config,
+        on_outcome=lambda o: seen.append((o.unit.seed, o.unit.learner)),
+    )
+    assert sorted(seen) == [(0, "maxq"), (1, "maxq")]
+    for key in [(0, "maxq"), (1, "maxq")]:
+        assert local[key].records == on_ray[key].records
+        assert local[key].steps_done == on_ray[key].steps_done
+        mine, theirs = (Policy({"maxq": r[key].tables}).to_bytes() for r in (local, on_ray))
+        assert mine == theirs
+    assert local[(0, "maxq")].records != local[(1, "maxq")].records  # the seed is the unit's
