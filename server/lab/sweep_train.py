@@ -16,10 +16,10 @@ from server.lab.errors import LabError
 from server.lab.executor import Executor, Outcome
 from server.lab.training import Learner, TrainingConfig, TrainingRun, train
 
-__all__ = ["TrainUnit", "TrainingFailed", "train_units", "work_train"]
+__all__ = ["TrainUnit", "TrainingFailedError", "train_units", "work_train"]
 
 
-class TrainingFailed(LabError):
+class TrainingFailedError(LabError):
     """Some seeds did not train; the message names them and says why."""
 
 
@@ -44,14 +44,14 @@ def train_units(
     *,
     on_outcome: Callable[[Outcome[TrainUnit, TrainingRun]], None] | None = None,
 ) -> dict[tuple[int, str], TrainingRun]:
-    """Every learner on every seed; the runs by (seed, learner). ``TrainingFailed`` after
+    """Every learner on every seed; the runs by (seed, learner). ``TrainingFailedError`` after
     the others finished, when some seed failed (its worker died twice, or it raised)."""
     units = [TrainUnit(learner, seed) for seed in seeds for learner in learners]
     heard: Callable[[Outcome[Any, Any]], None] | None = on_outcome
     outcomes = executor.run(work_train, units, context=config, on_outcome=heard)
     failed = [o for o in outcomes if not o.ok]
     if failed:
-        raise TrainingFailed(
+        raise TrainingFailedError(
             "; ".join(f"{o.unit.learner} seed {o.unit.seed}: {o.error}" for o in failed)
         )
     return {(o.unit.seed, o.unit.learner): o.result for o in outcomes if o.result is not None}

@@ -1,6 +1,6 @@
 """The Ray executor on a local Ray instance (``ray.init(num_cpus=2)``): the same outcomes as
-the local executor, a sweep that gives the same runs bit for bit on both, and a Ray worker
-killed mid-unit, and training seeds on both. One instance for the module: starting Ray takes seconds."""
+the local executor, a sweep and training seeds that give the same results bit for bit on
+both, and a Ray worker killed mid-unit. One instance for the module: Ray takes seconds."""
 
 from __future__ import annotations
 
