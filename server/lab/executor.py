@@ -56,8 +56,8 @@ class ExecutorError(LabError):
 @dataclass(frozen=True, slots=True)
 class Outcome(Generic[U, R]):
     """What became of one unit: its ``result``, or the ``error`` of its last attempt (and the
-    exception, where it came back); ``attempts`` counts the workers it took, ``seconds`` the
-    time its last attempt spent inside the worker."""
+    exception, where it came back); ``attempts`` counts the workers it took, ``seconds`` and
+    ``cpu_seconds`` the wall-clock and CPU time its last attempt spent inside the worker."""
 
     index: int
     unit: U
@@ -65,6 +65,7 @@ class Outcome(Generic[U, R]):
     error: str | None = None
     attempts: int = 1
     seconds: float = 0.0
+    cpu_seconds: float = 0.0
     exception: BaseException | None = field(default=None, compare=False, repr=False)
 
     @property
@@ -132,16 +133,13 @@ class _Books:
         if self.on_outcome is not None:
             self.on_outcome(outcome)
 
-    def done(self, index: int, ok: bool, value: Any, seconds: float) -> None:
+    def done(self, index: int, ok: bool, value: Any, times: tuple[float, float]) -> None:
+        unit, attempts = self.units[index], self.attempts[index]
         if ok:
-            self.finish(
-                Outcome(index, self.units[index], value, None, self.attempts[index], seconds)
-            )
+            self.finish(Outcome(index, unit, value, None, attempts, *times))
         else:
             text, exc = value
-            self.finish(
-                Outcome(index, self.units[index], None, text, self.attempts[index], seconds, exc)
-            )
+            self.finish(Outcome(index, unit, None, text, attempts, *times, exc))
 
     def lost(self, index: int, why: str) -> bool:
         """The unit's worker died: ``True`` when it should run again."""
@@ -153,6 +151,16 @@ class _Books:
 
     def ordered(self) -> list[Outcome[Any, Any]]:
         return [self.outcomes[i] for i in range(len(self.units))]
+
+
+def _clocks() -> tuple[float, float]:
+    return time.perf_counter(), time.process_time()
+
+
+def _since(clocks: tuple[float, float]) -> tuple[float, float]:
+    """Wall-clock and CPU seconds since ``clocks``."""
+    wall, cpu = _clocks()
+    return wall - clocks[0], cpu - clocks[1]
 
 
 def _portable(exc: BaseException) -> tuple[str, BaseException | None]:
@@ -177,15 +185,14 @@ def _local_worker(conn: Connection, work: Work, setup: Setup, context: Any) -> N
         failed = exc  # every unit reports it
     while (message := conn.recv()) is not None:
         index, unit = message
-        start = time.perf_counter()
+        clocks = _clocks()
         try:
             if failed is not None:
                 raise failed
             result = work(state, unit)
-            reply = (index, True, result, time.perf_counter() - start)
-            conn.send(reply)
+            conn.send((index, True, result, _since(clocks)))
         except Exception as exc:
-            conn.send((index, False, _portable(exc), time.perf_counter() - start))
+            conn.send((index, False, _portable(exc), _since(clocks)))
 
 
 @dataclass
@@ -265,11 +272,11 @@ class LocalExecutor:
         try:
             if not slot.conn.poll():
                 return slot.process.is_alive()
-            index, ok, value, seconds = slot.conn.recv()
+            index, ok, value, times = slot.conn.recv()
         except (EOFError, OSError):
             return False
         slot.unit = None
-        books.done(index, ok, value, seconds)
+        books.done(index, ok, value, times)
         return True
 
 

@@ -12,7 +12,6 @@ local executor (``executor.py``'s module docstring).
 
 from __future__ import annotations
 
-import time
 import uuid
 from collections.abc import Sequence
 from importlib import metadata
@@ -25,9 +24,11 @@ from server.lab.executor import (
     Setup,
     Work,
     _Books,
+    _clocks,
     _error_text,
     _identity,
     _portable,
+    _since,
 )
 
 __all__ = ["RayExecutor"]
@@ -62,8 +63,8 @@ def _versions() -> dict[str, str]:
 
 
 def _task(batch: str, box: list[Any], setup: Setup, work: Work, unit: Any) -> Any:
-    """One unit in a Ray worker: ``(True, result, seconds)`` or ``(False, (text, exception),
-    seconds)``, so that the unit's own exceptions are told apart from a dead worker."""
+    """One unit in a Ray worker: ``(True, result, times)`` or ``(False, (text, exception),
+    times)``, so that the unit's own exceptions are told apart from a dead worker."""
     import ray
 
     if batch not in _STATE:
@@ -73,14 +74,14 @@ def _task(batch: str, box: list[Any], setup: Setup, work: Work, unit: Any) -> An
         except Exception as exc:
             _STATE[batch] = (False, exc)
     ready, state = _STATE[batch]
-    start = time.perf_counter()
+    clocks = _clocks()
     try:
         if not ready:
             raise state
         result = work(state, unit)
     except Exception as exc:
-        return (False, _portable(exc), time.perf_counter() - start)
-    return (True, result, time.perf_counter() - start)
+        return (False, _portable(exc), _since(clocks))
+    return (True, result, _since(clocks))
 
 
 class RayExecutor:
@@ -184,17 +185,17 @@ class RayExecutor:
                 for ref in ready:
                     index = pending.pop(ref)
                     try:
-                        ok, value, seconds = ray.get(ref)
+                        ok, value, times = ray.get(ref)
                     except errors.RayTaskError as exc:  # the task's wrapper itself failed
                         cause = exc.cause if isinstance(exc.cause, Exception) else exc
-                        books.done(index, False, (_error_text(cause), None), 0.0)
+                        books.done(index, False, (_error_text(cause), None), (0.0, 0.0))
                         continue
                     except errors.RayError as exc:  # the worker or its node died
                         why = f"its Ray worker died ({type(exc).__name__})"
                         if books.lost(index, why):
                             queue.append(index)
                         continue
-                    books.done(index, ok, value, seconds)
+                    books.done(index, ok, value, times)
         finally:
             for ref in pending:
                 ray.cancel(ref, force=True)
