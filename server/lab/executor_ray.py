@@ -132,23 +132,36 @@ class RayExecutor:
 
     @staticmethod
     def _check_nodes(ray: Any) -> None:
-        """Refuse a cluster whose workers cannot import the console or run another version
-        of it (their runs would differ from this machine's)."""
-        probe = ray.remote(_versions).options(num_cpus=0, max_retries=0)
-        try:
-            theirs = ray.get(probe.remote(), timeout=120)
-        except Exception as exc:
-            raise ExecutorError(
-                "the Ray workers cannot run the console's code "
-                f"({_error_text(exc).splitlines()[0]}): install usar-hri-console, the same "
-                "version as here, on every node (docs/cluster.md)"
-            ) from None
+        """Refuse a cluster where a node's workers cannot import the console or run another
+        version of it (their runs would differ from this machine's): one probe per node."""
+        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+        probe = ray.remote(num_cpus=0, max_retries=0)(_versions)
+        nodes = [n for n in ray.nodes() if n.get("Alive") and n["Resources"].get("CPU", 0) > 0]
+        if not nodes:
+            raise ExecutorError("the Ray cluster has no node with a CPU to run the units on")
         ours = _versions()
-        if theirs != ours:
-            raise ExecutorError(
-                f"the Ray workers run {theirs}, this machine {ours}: install the same "
-                "versions on every node, or the runs would differ (docs/cluster.md)"
-            )
+        refs = {
+            node["NodeManagerAddress"]: probe.options(
+                scheduling_strategy=NodeAffinitySchedulingStrategy(node["NodeID"], soft=False)
+            ).remote()
+            for node in nodes
+        }
+        for address, ref in refs.items():
+            try:
+                theirs = ray.get(ref, timeout=120)
+            except Exception as exc:
+                raise ExecutorError(
+                    f"the Ray workers on node {address} cannot run the console's code "
+                    f"({_error_text(exc).splitlines()[0]}): install usar-hri-console, the "
+                    "same version as here, on every node (docs/cluster.md)"
+                ) from None
+            if theirs != ours:
+                raise ExecutorError(
+                    f"the Ray workers on node {address} run {theirs}, this machine {ours}: "
+                    "install the same versions on every node, or the runs would differ "
+                    "(docs/cluster.md)"
+                )
 
     def run(
         self,

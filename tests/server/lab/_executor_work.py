@@ -85,3 +85,9 @@ class Killer:
                 self.killed.append(pid_file.name)
                 with contextlib.suppress(ProcessLookupError):
                     os.kill(int(pid_file.read_text()), signal.SIGKILL)
+
+
+def which_side() -> dict[str, str]:
+    """Stands in for the versions probe: ``HRI_TEST_SIDE`` is set in the test process
+    after Ray started, so Ray's workers do not have it."""
+    return {"side": os.environ.get("HRI_TEST_SIDE", "a Ray worker")}

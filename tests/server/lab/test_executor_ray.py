@@ -16,7 +16,8 @@ from typer.testing import CliRunner
 
 from server.cli import app
 from server.deliberation.policy import Policy
-from server.lab.executor import LocalExecutor
+from server.lab import executor_ray
+from server.lab.executor import ExecutorError, LocalExecutor
 from server.lab.executor_ray import RayExecutor
 from server.lab.sweep_train import train_units
 from server.lab.training import TrainingConfig
@@ -95,3 +96,10 @@ def test_training_seeds_give_the_same_tables_on_both_executors():
         mine, theirs = (Policy({"maxq": r[key].tables}).to_bytes() for r in (local, on_ray))
         assert mine == theirs
     assert local[(0, "maxq")].records != local[(1, "maxq")].records  # the seed is the unit's
+
+
+def test_a_cluster_whose_nodes_run_other_versions_is_refused(monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.setattr(executor_ray, "_versions", w.which_side)
+    monkeypatch.setenv("HRI_TEST_SIDE", "the driver")
+    with pytest.raises(ExecutorError, match=r"run \{'side': 'a Ray worker'\}, this machine"):
+        RayExecutor().run(w.offset, [1], context=0)
