@@ -229,7 +229,7 @@ def test_ctrl_c_leaves_a_valid_partial_json(tmp_path: Path):
 
 
 def test_a_worker_killed_under_a_running_sweep_costs_a_rerun_not_a_run(tmp_path: Path):
-    path = write_sweep(tmp_path, seeds='"0-1"')
+    path = write_sweep(tmp_path)  # 4 runs: 3 left, both workers busy, after the first
     out = tmp_path / "out.json"
     process = _start(path, out, "--jobs", "2")
     _wait_for_runs(out, process, 1)
