@@ -9,6 +9,8 @@ from typing import Any
 
 from hri_web.panels.session import session_text, status_text
 from hri_web.panels.trial import WAITING_BANNER, TrialPanel, summary_text, trial_line
+from server.deliberation.decisions import Mode
+from server.driving import DrivingState
 from server.trial import TrialEndReason, TrialState, TrialStatus, TrialSummary
 from tests.hri_web.test_alert_banner import FakeHandle
 
@@ -52,8 +54,9 @@ HOSTILE = "op <img src=x onerror=alert(1)> [x](javascript:y)"
 def snapshot(trial: TrialStatus | None) -> Any:
     return SimpleNamespace(
         trial=trial, holder=None, moving=False, estop=False, operator_driving=False,
-        link=SimpleNamespace(value="connected"), mode=SimpleNamespace(value="semi_auto"),
+        link=SimpleNamespace(value="connected"), mode=Mode.SEMI_AUTO,
         driver="sim", counts=(), victims=(), coverage=None, done=False,
+        driving=DrivingState.ROBOT, estop_by=None, takeover_resolved=False,
     )  # fmt: skip
 
 
