@@ -84,6 +84,8 @@ class App:
             video_hz=settings.video_hz if settings.cameras else 0.0,
             autostart=settings.autostart,
             trial_time_limit_s=settings.trial_time_limit_s,
+            into_obstacle=settings.into_obstacle,
+            obstacle_confirm_s=settings.obstacle_confirm_s,
         )
         runtime = Runtime(
             Bridge(self.driver, quiet_s=1.0),

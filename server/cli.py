@@ -112,6 +112,17 @@ def serve(
         float | None,
         typer.Option(help="End each trial this many seconds after Start (default: no limit)."),
     ] = None,
+    into_obstacle: Annotated[
+        str | None,
+        typer.Option(
+            help="An operator's forward move into a known obstacle: confirm (press forward "
+            "again to drive into it), refuse or allow (confirm)."
+        ),
+    ] = None,
+    obstacle_confirm_s: Annotated[
+        float | None,
+        typer.Option(help="Seconds in which a second forward press confirms (3)."),
+    ] = None,
 ) -> None:
     """Run the console: REST + WebSockets (and the viser console's port); Ctrl-C stops it."""
     options = dict(locals())

@@ -47,6 +47,8 @@ __all__ = [
     "StopReason",
     "VictimTagged",
     "VideoCaptured",
+    "WaypointEnded",
+    "WaypointSet",
     "WeightsChanged",
 ]
 
@@ -345,6 +347,27 @@ class ReconnectConfirmed(EventBody):
 
 
 @dataclass(frozen=True, slots=True)
+class WaypointSet(EventBody):
+    """An operator sent the robot to ``cell`` (a waypoint, like an RViz goal pose): the
+    controller drives there next; ``moves`` is the plan's length when it was set."""
+
+    kind: ClassVar[str] = "waypoint_set"
+    cell: tuple[int, int]
+    moves: int
+    by: str
+
+
+@dataclass(frozen=True, slots=True)
+class WaypointEnded(EventBody):
+    """The waypoint ``cell`` is over: ``reason`` says how (reached, unreachable, cleared by
+    someone, the e-stop …)."""
+
+    kind: ClassVar[str] = "waypoint_ended"
+    cell: tuple[int, int]
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
 class StateSnapshot(EventBody):
     """The console's state now (telemetry, latest-value-wins): ``state`` on the wire."""
 
@@ -375,6 +398,12 @@ class StateSnapshot(EventBody):
     """``reconnect`` (confirm_reconnect is due), ``fault`` (ack_fault is due) or ``None``."""
     trial: TrialStatus | None = None
     """The session's trial (``server.trial``); ``None`` only in a snapshot made by hand."""
+    waypoint: tuple[int, int] | None = None
+    """The operator's waypoint the robot drives to next (``None``: none)."""
+    ahead: str = "clear"
+    """The way ahead (``server.deliberation.ahead``): ``clear``, ``caution`` or ``blocked``."""
+    ahead_reason: str = ""
+    """Why, in plain words (shown to the operator)."""
 
 
 @dataclass(frozen=True, eq=False, slots=True)

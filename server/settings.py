@@ -108,6 +108,12 @@ class Settings(BaseSettings):
     session (a scene reset or switch, another robot) waits for Start in any case."""
     trial_time_limit_s: float | None = Field(default=None, gt=0, allow_inf_nan=False)
     """A trial ends itself this many seconds after Start (``None``: no limit)."""
+    into_obstacle: Literal["confirm", "refuse", "allow"] = "confirm"
+    """An operator's forward move into a known obstacle (the cell ahead is rubble the robot
+    cannot climb, a drop, a victim or the map's edge): ``confirm`` asks for a second press
+    of forward within ``obstacle_confirm_s``, ``refuse`` refuses it, ``allow`` drives."""
+    obstacle_confirm_s: float = Field(default=3.0, gt=0, le=30)
+    """How long after a refused forward move a second press drives into the obstacle."""
 
     deadman_s: float = Field(default=0.5, gt=0)
     """Silence of the driving client after which the robot gets an explicit STOP."""

@@ -306,6 +306,13 @@ class State(_Message):
     trial: TrialModel | None = Field(
         None, description="The session's trial: the robot moves only while it runs."
     )
+    waypoint: tuple[int, int] | None = Field(
+        None, description="The operator's waypoint the robot drives to next (null: none)."
+    )
+    ahead: Literal["clear", "caution", "blocked"] = Field(
+        "clear", description="The way ahead: blocked means a forward move would collide."
+    )
+    ahead_reason: str = Field("", description="Why, in plain words (show it as text).")
 
 
 class MapUpdate(_Message):
@@ -499,6 +506,9 @@ def state_message(event: Event, body: StateSnapshot, client_label: str | None) -
         ],
         waiting_for_operator=body.waiting_for_operator,  # type: ignore[arg-type]
         trial=None if body.trial is None else trial_model(body.trial),
+        waypoint=body.waypoint,
+        ahead=body.ahead,  # type: ignore[arg-type]
+        ahead_reason=body.ahead_reason,
     )
 
 

@@ -43,7 +43,11 @@ class Assessment:
 
     def plan_explore(self, pose: Pose, *, commit: bool = True) -> Plan | None:
         """The plan towards the exploration target, choosing a new target when needed
-        (``commit`` false: only look whether anything is left)."""
+        (``commit`` false: only look whether anything is left). The operator's waypoint,
+        while one is set, comes before the target."""
+        waypoint = self.exploration.waypoint_plan(self.belief.grid, pose, commit=commit)
+        if waypoint is not None:
+            return waypoint
         return self.picker.plan(self.belief.grid, pose, self.exploration, commit=commit)
 
     def suggestion(self, pose: Pose, mode: Mode) -> Plan | None:

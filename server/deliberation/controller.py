@@ -243,8 +243,9 @@ class Controller:
 
     def _reason(self, nav: NavState) -> str:
         what = "the possible victim" if self.brain.identifying else "exploration target"
-        cand = self.victims.candidate
-        cell = cand.cell if self.brain.identifying and cand else self.target
+        cand, waypoint = self.victims.candidate, self.exploration.waypoint
+        cell = cand.cell if self.brain.identifying and cand else waypoint or self.target
+        what = "the operator's waypoint" if cell == waypoint and waypoint else what
         return f"towards {what} {cell} (next cell {nav.direction.name.lower()})"
 
     def _ask(self, kind: PromptKind) -> Prompt:

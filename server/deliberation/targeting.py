@@ -45,6 +45,7 @@ from server.deliberation.frontier import (
     plan_toward_region,
 )
 from server.deliberation.planning import Cell, Plan, TargetKind, plan_to
+from server.deliberation.waypoints import waypoint_budget
 
 __all__ = ["DirectionPicker", "ExplorationState", "NearestFrontierPicker", "TargetPicker"]
 
@@ -58,6 +59,9 @@ class ExplorationState:
     operator chose, followed at the next choice; ``utility``: the region utilities of the
     last choice (eq. 7); ``ambiguous``: its two best regions were within the picker's
     ambiguity of each other; ``new_target``: a new target was chosen at this decision.
+    ``waypoint``: the operator's cell, driven to before the target (``waypoints``), for at
+    most ``waypoint_moves_left`` more decisions; ``waypoint_ended`` says why the last one
+    ended (reached, unreachable, …) until the runtime takes it.
     """
 
     weights: ExplorationWeights
@@ -67,6 +71,46 @@ class ExplorationState:
     utility: ExplorationUtility | None = None
     ambiguous: bool = False
     new_target: bool = False
+    waypoint: Cell | None = None
+    waypoint_moves_left: int = 0
+    waypoint_fresh: bool = False
+    waypoint_ended: str | None = None
+
+    def start_waypoint(self, plan: Plan) -> None:
+        """Drive to ``plan``'s target next (a plan of ``waypoints.plan_waypoint``)."""
+        self.waypoint = plan.target.cell
+        self.waypoint_moves_left = waypoint_budget(plan)
+        self.waypoint_fresh = True
+        self.waypoint_ended = None
+
+    def end_waypoint(self, why: str) -> None:
+        """The waypoint is over (``why``: reached, unreachable, cleared …)."""
+        if self.waypoint is not None:
+            self.waypoint = None
+            self.waypoint_ended = why
+
+    def waypoint_plan(self, grid: np.ndarray, pose: Pose, *, commit: bool) -> Plan | None:
+        """The plan to the waypoint, if one is set and still ahead; with ``commit`` it
+        counts as one decision of its budget, and a waypoint reached, unreachable or out of
+        budget ends."""
+        cell = self.waypoint
+        if cell is None:
+            return None
+        plan = plan_to(grid, pose, enter=[cell])
+        if not commit:
+            return plan if plan is not None and plan.actions else None
+        if plan is None:
+            self.end_waypoint("unreachable: the way there turned out to be blocked")
+        elif not plan.actions:
+            self.end_waypoint("reached")
+        elif self.waypoint_moves_left <= 0:
+            self.end_waypoint("given up: it took more moves than planned")
+        else:
+            self.waypoint_moves_left -= 1
+            self.new_target = self.new_target or self.waypoint_fresh
+            self.waypoint_fresh = False
+            return plan
+        return None
 
     def reweigh(self, weights: ExplorationWeights) -> None:
         """The operator's new weights; the target is chosen again with them."""

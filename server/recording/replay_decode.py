@@ -100,6 +100,9 @@ def state_of(payload: dict[str, Any]) -> StateSnapshot:
         faults=tuple((f["code"], f["text"], bool(f["latched"])) for f in payload["faults"]),
         waiting_for_operator=payload["waiting_for_operator"],
         trial=trial_of(payload.get("trial")),
+        waypoint=None if payload.get("waypoint") is None else tuple(payload["waypoint"]),
+        ahead=payload.get("ahead", "clear"),
+        ahead_reason=payload.get("ahead_reason", ""),
     )
 
 

@@ -102,6 +102,8 @@ class OperatorCommands:
                 "set_mode teleop to take over, or accept a takeover prompt",
                 code="not_driving_mode",
             )
+        frame = state.frame
+        rt.forward_guard.check(client, action, rt.ahead(), None if frame is None else frame.pose)
         superseded = state.command
         state.command = TeleopCommand(client, action, command_id, rt.clock())
         rt.deadman.arm(client)

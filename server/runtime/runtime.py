@@ -35,6 +35,7 @@ from robot_bridge.types import MapSpec
 from server.bus import EventBus, Subscription
 from server.control import Client, ControlAuthority, Deadman, EStopLatch, Role
 from server.deadman_watch import DeadmanWatch
+from server.deliberation.ahead import AheadCheck, look_ahead
 from server.deliberation.decisions import Mode, Prompt, PromptResponse
 from server.deliberation.exploration import ExplorationWeights
 from server.errors import CommandError
@@ -54,6 +55,7 @@ from server.faults import FaultBoard
 from server.robots import RobotFactory
 from server.runtime.commands import OperatorCommands
 from server.runtime.loop import DeliberationLoop
+from server.runtime.obstacles import ForwardGuard, IntoObstacle
 from server.runtime.reports import RobotReports
 from server.runtime.sessions import SessionSwitcher
 from server.runtime.snapshot import map_cells, take_snapshot
@@ -65,6 +67,7 @@ from server.runtime.types import (
     SessionState,
     TeleopCommand,
 )
+from server.runtime.waypoints import WaypointDesk
 from server.trial import TrialEndReason
 
 __all__ = ["Runtime"]
@@ -128,6 +131,10 @@ class Runtime:
         self.sessions = SessionSwitcher(self)
         self.reports = RobotReports(self)
         self.trials = TrialDesk(self)
+        self.waypoints = WaypointDesk(self)
+        self.forward_guard = ForwardGuard(
+            IntoObstacle(self.config.into_obstacle), self.config.obstacle_confirm_s, clock
+        )
         bridge.on_event = self.reports.on_bridge_event
         self.reports.attach(bridge.driver)
 
@@ -236,6 +243,13 @@ class Runtime:
     def snapshot(self) -> StateSnapshot:
         """The console's state now."""
         return take_snapshot(self)
+
+    def ahead(self) -> AheadCheck:
+        """The way ahead of the robot now: the belief map's cell ahead, the newest IR."""
+        frame = self.state.frame
+        belief = self.controller.belief
+        pose = frame.pose if frame is not None else belief.pose
+        return look_ahead(belief.grid, pose, None if frame is None else frame.ir_mm)
 
     def map_cells(self) -> tuple[tuple[int, int, int], ...]:
         """Every cell of the belief map: ``(x, y, CellBelief value)``."""
@@ -358,6 +372,7 @@ class Runtime:
             await asyncio.sleep(self.config.tick_s)
             self.bridge.heartbeat()  # this loop is alive; the bridge's deadman covers a hang
             await self.trials.check_time_limit()
+            await self.waypoints.sync()
             # The deadman's silence is watched on its own thread (self.deadman_watch).
             if self.clock() - self._last_snapshot >= period:
                 await self.publish_snapshot()

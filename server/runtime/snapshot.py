@@ -37,6 +37,7 @@ def take_snapshot(runtime: Runtime) -> StateSnapshot:
     counts = dict(state.counts)
     counts["hc_requests"] = controller.hc_requests
     faults = runtime.faults.active
+    ahead = runtime.ahead()
     return StateSnapshot(
         pose=state.frame.pose if state.frame is not None else belief.pose,
         mode=runtime.mode,
@@ -68,6 +69,9 @@ def take_snapshot(runtime: Runtime) -> StateSnapshot:
             "reconnect" if state.reconnect is not None else "fault" if faults else None
         ),
         trial=runtime.trials.status(),
+        waypoint=runtime.waypoints.cell,
+        ahead=ahead.level.value,
+        ahead_reason=ahead.reason,
     )
 
 

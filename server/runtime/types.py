@@ -12,6 +12,7 @@ from server.control import Client
 from server.deliberation.belief import BeliefMap
 from server.deliberation.decisions import Decision, Mode, Prompt, PromptResponse, Tag
 from server.deliberation.exploration import ExplorationWeights
+from server.deliberation.targeting import ExplorationState
 from server.events import Event, LinkReconnected
 
 __all__ = [
@@ -38,6 +39,8 @@ class DeliberationController(Protocol):
     def belief(self) -> BeliefMap: ...
     @property
     def utility(self) -> Any: ...
+    @property
+    def exploration(self) -> ExplorationState: ...
     @property
     def tagged(self) -> list[Tag]: ...
     @property
@@ -86,6 +89,11 @@ class RuntimeConfig:
     an operator or the experimenter to press Start. Later sessions always wait."""
     trial_time_limit_s: float | None = None
     """A trial ends itself this long after Start (``None``: only End or the robot ends it)."""
+    into_obstacle: str = "confirm"
+    """An operator's forward move into a known obstacle: ``confirm``, ``refuse`` or
+    ``allow`` (``server.runtime.obstacles``)."""
+    obstacle_confirm_s: float = 3.0
+    """How long a press of forward confirms the refused one before it (``confirm``)."""
 
 
 @dataclass(frozen=True, slots=True)
