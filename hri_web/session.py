@@ -30,6 +30,7 @@ from hri_web.keepalive import KEEPALIVE_JS, KEEPALIVE_PATH
 from hri_web.mirror import Changes, ConsoleMirror
 from hri_web.panels.control import ControlPanel
 from hri_web.panels.map import MapView, legend_html
+from hri_web.panels.map_controls import AheadPanel, MapControls
 from hri_web.panels.prompts import PromptPanel
 from hri_web.panels.sensors import IrPanel, SensorPanel
 from hri_web.panels.session import AlertPanel, SessionPanel, StatusPanel
@@ -69,6 +70,7 @@ class TabViews:
         # Then the trial: why the robot stands still before Start, and the summary after End.
         self.trial = TrialPanel(gui, tab, may_run=role.may_drive, order=0.5)
         self.prompt = PromptPanel(gui, tab.answer, may_answer=role.may_drive)
+        self.ahead = AheadPanel(gui, order=0.7)
         gui.add_markdown(f"You are **{markdown_text(tab.label)}**")
         self.control = controls(gui)
         with gui.add_folder("Status", order=2):
@@ -85,11 +87,15 @@ class TabViews:
         self.sensor_panel.dock_left()
         self.sensor_panel.set_width(rates.sensor_width)
         self.map = MapView(client.scene, scene.width, scene.height, scene.cell_m)
-        # From the south, high enough that the whole map fits between the side panels.
-        cx, cy = scene.width * scene.cell_m / 2, scene.height * scene.cell_m / 2
-        extent = max(scene.width, scene.height) * scene.cell_m
-        client.camera.position = (cx, cy - 0.8 * extent, 1.45 * extent)
-        client.camera.look_at = (cx, cy, 0.0)
+        # Top-down, the whole map between the side panels (``MapControls.fit``).
+        with gui.add_folder("Map", order=1.5):
+            self.map_controls = MapControls(
+                gui,
+                client,
+                self.map,
+                tab.send_to_cell,
+                may_send=role.may_drive and tab.sends_waypoints,
+            )
         self.snapshot: StateSnapshot | None = None
 
 
@@ -98,6 +104,9 @@ class TabView:
     them: the live console's tabs (``ConsoleSession``) and a replay's
     (``hri_web.replay_tab.ReplayTab``) are each one. ``answer``, ``acknowledge_fault`` and
     ``confirm_reconnect`` are what the views' buttons call."""
+
+    sends_waypoints = False
+    """Whether the map offers "Send robot to a cell" (``send_to_cell``)."""
 
     def __init__(
         self, client: viser.ClientHandle, mirror: ConsoleMirror, rates: ConsoleRates
@@ -137,6 +146,10 @@ class TabView:
 
     def start_trial(self) -> bool:
         """Press Start (a tab that may not: never)."""
+        return False
+
+    def send_to_cell(self, cell: tuple[int, int] | None) -> bool:
+        """Send the robot to a cell picked on the map (here: never)."""
         return False
 
     def end_trial(self) -> bool:
@@ -222,6 +235,8 @@ class TabView:
             if frame is not None:
                 views.map.apply_pose(frame.pose)
             views.map.apply_place(self._place)
+            views.map_controls.follow_robot()
+        views.ahead.apply(snapshot)
         views.alert.apply(snapshot)
         views.trial.apply(snapshot)
         views.status.apply(snapshot, frame, self.label)
@@ -366,6 +381,31 @@ class ConsoleSession(TabView):
             f"Reconnect ({map_choice} the map)",
             lambda c: runtime.commands.confirm_reconnect(c, map_choice),
         )
+
+    sends_waypoints = True
+
+    def send_to_cell(self, cell: tuple[int, int] | None) -> bool:
+        """Send the robot to ``cell`` next (picked on the map): the runtime's waypoint, with
+        its checks; a refusal says why. Takes driving control when nobody holds it."""
+        if cell is None:
+            self.notify(
+                "Not on the map",
+                'That click was not on a cell of the map. Press "Send robot to a cell" and '
+                "click a cell.",
+                "orange",
+            )
+            return False
+        runtime = self.console.runtime
+
+        async def send(client: Client) -> int:
+            if client.role.may_drive and runtime.control.holder is None:
+                await runtime.commands.take_control(client)
+            return await runtime.waypoints.set(client, cell)
+
+        sent = self._command(f"Send to cell ({cell[0]}, {cell[1]})", send)
+        if sent:
+            self.notify("Waypoint", f"The robot goes to cell ({cell[0]}, {cell[1]}) next.", "green")
+        return sent
 
     def start_trial(self) -> bool:
         """Press Start: the robot may move and the trial clock runs."""
