@@ -24,6 +24,8 @@ log = logging.getLogger(__name__)
 T = TypeVar("T")
 
 COMMAND_TIMEOUT_S = 5.0
+_TITLES = {"confirm_obstacle": "Blocked ahead", "obstacle_ahead": "Blocked ahead"}
+"""Refusals shown under their own title rather than "<command> refused"."""
 
 
 class CommandPort:
@@ -48,7 +50,7 @@ class CommandPort:
         try:
             self.call(make)
         except ConsoleError as error:
-            refused(f"{what} refused", str(error))
+            refused(_TITLES.get(error.code, f"{what} refused"), str(error))
             return False
         except ValueError as error:
             refused(f"{what} refused", str(error))

@@ -42,8 +42,10 @@ def ahead_html(level: str, reason: str) -> str:
     weight = "700" if level == "blocked" else "600"
     return (
         f'<div id="ahead-indicator" data-level="{html.escape(level)}" '
-        f'style="padding:6px 8px;border-radius:4px;background:{background};color:{colour};'
-        f'font-weight:{weight};font-size:13px">{title}{detail}</div>'
+        # A fixed height: a change of the text never moves the controls below it.
+        f'style="height:40px;box-sizing:border-box;overflow:hidden;padding:3px 8px;'
+        f"border-radius:4px;background:{background};color:{colour};font-weight:{weight};"
+        f'font-size:12px;line-height:17px" title="{html.escape(reason)}">{title}{detail}</div>'
     )
 
 
@@ -83,7 +85,8 @@ class MapControls:
         self.on_cell = on_cell
         self._lock = threading.Lock()
         self._armed: Callable[[Any], None] | None = None
-        self._fitted = False
+        self._fitted: tuple[float, tuple[float, float, float]] | None = None
+        """The aspect and camera position of the last top-down fit."""
         self._followed: tuple[float, float] | None = None
         self.pick: viser.GuiButtonHandle | None = None
         if may_send:
@@ -108,16 +111,29 @@ class MapControls:
         """The top-down view of the whole map, fitted to the tab's 3-D view."""
         view = self.view
         camera = self.client.camera
+        if camera.update_timestamp == 0.0 or camera.image_height <= 0:
+            return  # the tab has not told its view yet: fitted when it does
         fitted = top_down_view(view.width * view.cell_m, view.height * view.cell_m, camera.aspect)
+        self._fitted = (camera.aspect, fitted.position)
         with self.client.atomic():
             camera.fov = fitted.fov
-            camera.look_at = fitted.look_at
+            # viser moves look_at along with position: position first, then look_at.
             camera.position = fitted.position
+            camera.look_at = fitted.look_at
 
     def _camera_reported(self, camera: viser.CameraHandle) -> None:
-        """The tab told its view's shape: the top-down view is fitted to it, once."""
-        if not self._fitted and camera.aspect > 0.1:
-            self._fitted = True
+        """The tab told its view's shape: the top-down view is fitted to it, and fitted
+        again when the shape changes (a resized window, a panel docked) while the camera
+        is still where the last fit put it (the operator has not moved it)."""
+        if camera.image_height <= 0:
+            return
+        fitted = self._fitted
+        if fitted is None:
+            self.fit()
+            return
+        aspect, position = fitted
+        moved = max(abs(a - b) for a, b in zip(camera.position, position, strict=True))
+        if abs(camera.aspect - aspect) > 0.01 * aspect and moved < 1e-3:
             self.fit()
 
     def follow_robot(self) -> None:
@@ -132,11 +148,12 @@ class MapControls:
             return
         self._followed = xy
         camera = self.client.camera
+        if camera.update_timestamp == 0.0:
+            return
         look, pos = camera.look_at, camera.position
         dx, dy = xy[0] - look[0], xy[1] - look[1]
-        with self.client.atomic():
-            camera.look_at = (xy[0], xy[1], look[2])
-            camera.position = (pos[0] + dx, pos[1] + dy, pos[2])
+        # Moving the position moves look_at with it: the view keeps its angle and distance.
+        camera.position = (pos[0] + dx, pos[1] + dy, pos[2])
 
     # -- picking a waypoint ---------------------------------------------------------------------
     @property

@@ -23,6 +23,8 @@ class _Label:
     handle: viser.LabelHandle
     request: LabelRequest
     layer: str
+    shown: tuple[float, float] | None = None
+    """Where the label is shown now (``None``: hidden); only a change is sent."""
 
 
 class MapLabels:
@@ -105,8 +107,12 @@ class MapLabels:
         self.placed = layout_labels([lab.request for lab in shown], clear)
         for key, label in self._labels.items():
             box = self.placed.get(key)
-            if box is None:
+            where = None if box is None else box.centre
+            if where == label.shown:
+                continue
+            label.shown = where
+            if where is None:
                 label.handle.visible = False
                 continue
-            label.handle.position = (box.centre[0], box.centre[1], 0.9)
+            label.handle.position = (where[0], where[1], 0.9)
             label.handle.visible = True

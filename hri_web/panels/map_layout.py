@@ -140,15 +140,16 @@ class TopDownView:
 
 
 def top_down_view(
-    width_m: float, height_m: float, aspect: float, *, share_wide: float = 0.45
+    width_m: float, height_m: float, aspect: float, *, share: float = 0.92
 ) -> TopDownView:
     """Straight down on a map of ``width_m`` × ``height_m`` (origin at its south-west
-    corner), north up, high enough that the map fits ``share_wide`` of a view ``aspect``
-    times as wide as it is high (the side panels cover the rest) and 90 % of its height."""
+    corner), north up, high enough that the map fills at most ``share`` of a view
+    ``aspect`` times as wide as it is high (viser's canvas lies between its docked side
+    panels), both ways."""
     aspect = aspect if math.isfinite(aspect) and aspect > 0.1 else 1.6
     tan = math.tan(TOP_DOWN_FOV / 2)
-    need_tall = height_m / (0.9 * 2 * tan)
-    need_wide = width_m / (share_wide * 2 * tan * aspect)
+    need_tall = height_m / (share * 2 * tan)
+    need_wide = width_m / (share * 2 * tan * aspect)
     up = max(need_tall, need_wide)
     cx, cy = width_m / 2, height_m / 2
     return TopDownView((cx, cy - TILT * up, up), (cx, cy, 0.0), TOP_DOWN_FOV)

@@ -107,7 +107,8 @@ def test_the_top_down_view_looks_straight_down_with_north_up_and_fits_the_map() 
     aspect = 1440 / 900
     sw, ne = screen_of(view, (0.0, 0.0, 0.0), aspect), screen_of(view, (18.0, 18.0, 0.0), aspect)
     assert ne[0] > sw[0] and ne[1] < sw[1]  # east is right, north is up
-    assert ne[0] - sw[0] <= 0.45 + 1e-9 and sw[1] - ne[1] <= 0.9 + 1e-9
+    assert ne[0] - sw[0] <= 0.92 + 1e-9 and sw[1] - ne[1] <= 0.92 + 1e-9
+    assert max(ne[0] - sw[0], sw[1] - ne[1]) == pytest.approx(0.92, abs=0.01)  # it fills
     centre = screen_of(view, (9.0, 9.0, 0.0), aspect)
     assert centre == pytest.approx((0.5, 0.5), abs=1e-9)
 
