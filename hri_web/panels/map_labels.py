@@ -76,7 +76,7 @@ class MapLabels:
             label.handle.remove()
             self.layout()
 
-    def keys(self) -> list[str]:
+    def names(self) -> list[str]:
         """The labels there are now."""
         return list(self._labels)
 
