@@ -19,6 +19,7 @@ from robot_bridge.driver import RobotDriver
 from robot_bridge.types import MapSpec
 from server.deliberation.baselines.nearest_frontier import FrontierBrain
 from server.deliberation.cells import CellBelief
+from server.deliberation.config import ControllerConfig, PromptPolicy
 from server.deliberation.controller import Brain, Controller
 from server.deliberation.decisions import Mode
 from server.deliberation.exploration import ExplorationWeights
@@ -52,9 +53,14 @@ class App:
     """Records every session into ``settings.database`` (opened and migrated by ``build``)."""
 
     def controller(
-        self, map_spec: MapSpec, mode: Mode, weights: ExplorationWeights
+        self,
+        map_spec: MapSpec,
+        mode: Mode,
+        weights: ExplorationWeights,
+        policy: PromptPolicy | None = None,
     ) -> DeliberationController:
-        """A fresh controller for ``map_spec``'s extent (the runtime's ``ControllerFactory``)."""
+        """A fresh controller for ``map_spec``'s extent (the runtime's ``ControllerFactory``);
+        ``policy``: a study condition's prompt policy over the console's settings."""
         settings = self.settings
         brain: Brain | None = None
         if settings.brain == "frontier":
@@ -69,13 +75,17 @@ class App:
             weights=weights,
             brain=brain,
             picker=NearestFrontierPicker() if settings.brain == "frontier" else DirectionPicker(),
+            # The console's operator is asked for a direction when the robot's is a toss-up.
+            config=(policy or PromptPolicy()).apply(
+                ControllerConfig(prompt_wait=settings.prompt_wait, ask_direction_on_tie=True)
+            ),
             seed=settings.seed,
         )
 
-    def runtime(self) -> Runtime:
-        """The runtime of this app (call it once: it takes the robot)."""
+    def runtime_config(self) -> RuntimeConfig:
+        """The runtime's settings, from the app's."""
         settings = self.settings
-        config = RuntimeConfig(
+        return RuntimeConfig(
             deadman_s=settings.deadman_s,
             keepalive_s=settings.keepalive_s,
             command_max_age_s=settings.command_max_age_s,
@@ -84,15 +94,20 @@ class App:
             video_hz=settings.video_hz if settings.cameras else 0.0,
             autostart=settings.autostart,
             trial_time_limit_s=settings.trial_time_limit_s,
+            prompt_escalate_s=settings.prompt_escalate_s,
             into_obstacle=settings.into_obstacle,
             obstacle_confirm_s=settings.obstacle_confirm_s,
         )
+
+    def runtime(self) -> Runtime:
+        """The runtime of this app (call it once: it takes the robot)."""
+        settings = self.settings
         runtime = Runtime(
             Bridge(self.driver, quiet_s=1.0),
             self.controller,
             start=self.start,
             mode=Mode(settings.mode),
-            config=config,
+            config=self.runtime_config(),
             robots=self.robots,
             viser_port=settings.viser_port,
         )

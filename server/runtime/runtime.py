@@ -3,9 +3,8 @@
 The runtime owns the ``Bridge`` (the active robot driver), the controller, the ``EventBus``
 and the recorder hook, and runs the deliberation loop (``server.runtime.loop``) as a task:
 sense → update belief → decide → act or prompt → publish. Operators reach it through
-``runtime.commands`` (``teleop``, ``answer``, ``set_mode`` …), which raise ``ConsoleError``
-when refused, ``runtime.sessions`` (scene and robot changes) and ``runtime.trials`` (Start
-and End: nothing moves before Start); ``server.api`` turns the errors into replies.
+``runtime.commands`` (``teleop``, ``answer``, ``set_mode`` …; a refusal is a ``ConsoleError``),
+``runtime.sessions`` (scene and robot changes) and ``runtime.trials`` (Start and End).
 
 Safety lives here too. The deadman's watch (``server.deadman_watch``), a thread of its own
 ticking every ``tick_s``, halts the robot when the driving client goes silent for
@@ -13,7 +12,7 @@ ticking every ``tick_s``, halts the robot when the driving client goes silent fo
 watch, keeps the bridge's own deadman fed while this loop is alive, and publishes ``state``
 telemetry at ``state_hz``. A disconnect, a release of control or a ``stop`` command stops
 the robot at once, mid-step if need be; nothing moves again without a fresh command. The
-deadman is armed while a teleop step is queued or under way, and disarmed when it finished.
+deadman is armed while a teleop step is queued or under way.
 
 The robot's own reports (``server.runtime.reports``) hold it: a FAULT until an operator
 acknowledges it, a link that came back until an operator confirms the reconnect. A link
@@ -36,6 +35,7 @@ from server.bus import EventBus, Subscription
 from server.control import Client, ControlAuthority, Deadman, EStopLatch, Role
 from server.deadman_watch import DeadmanWatch
 from server.deliberation.ahead import AheadCheck, look_ahead
+from server.deliberation.config import PromptPolicy
 from server.deliberation.decisions import Mode, Prompt, PromptResponse
 from server.deliberation.exploration import ExplorationWeights
 from server.errors import CommandError
@@ -44,8 +44,6 @@ from server.events import (
     ControlChanged,
     DeadmanStop,
     EventBody,
-    PromptClosed,
-    PromptOpened,
     SessionEnded,
     SessionStarted,
     StateSnapshot,
@@ -56,6 +54,7 @@ from server.robots import RobotFactory
 from server.runtime.commands import OperatorCommands
 from server.runtime.loop import DeliberationLoop
 from server.runtime.obstacles import ForwardGuard, IntoObstacle
+from server.runtime.prompt_board import PromptBoard
 from server.runtime.reports import RobotReports
 from server.runtime.sessions import SessionSwitcher
 from server.runtime.snapshot import map_cells, take_snapshot
@@ -95,6 +94,7 @@ class Runtime:
         robots: RobotFactory | None = None,
         viser_port: int | None = None,
         clock: Callable[[], float] = time.monotonic,
+        prompt_policy: PromptPolicy | None = None,
     ) -> None:
         self.bridge = bridge
         self.start_index = start
@@ -118,14 +118,19 @@ class Runtime:
         self.weights = weights or ExplorationWeights()
         self.state = SessionState()
         self.closing = False
+        self.prompt_policy = prompt_policy
+        """The next sessions' prompt policy (a study condition's); ``None``: the app's own."""
         self._controller_factory = controller_factory
-        self.controller = controller_factory(self.map_spec, mode, self.weights)
+        self.controller = controller_factory(self.map_spec, mode, self.weights, prompt_policy)
         self._tasks: list[asyncio.Task[None]] = []
         self._recorders: list[asyncio.Task[None]] = []
         self.sinks: list[EventSink] = []
         """What records the events (``add_recorder``), closed after the runtime."""
         self._side_tasks: set[asyncio.Task[Any]] = set()
         self._last_snapshot = 0.0
+        self.prompts = PromptBoard(
+            self.state, self.bus.publish, clock, escalate_s=self.config.prompt_escalate_s
+        )
         self.deliberation = DeliberationLoop(self)
         self.commands = OperatorCommands(self)
         self.sessions = SessionSwitcher(self)
@@ -314,32 +319,20 @@ class Runtime:
         self.faults.require_clear(what)
 
     def renew_controller(self) -> None:
-        """A fresh controller (a new map) for the scene, mode and weights now."""
-        self.controller = self._controller_factory(self.map_spec, self.mode, self.weights)
+        """A fresh controller (a new map) for the scene, mode, weights and config now."""
+        self.controller = self._controller_factory(
+            self.map_spec, self.mode, self.weights, self.prompt_policy
+        )
         self.state.closed_prompts.clear()
 
     async def sync_prompt(self) -> None:
-        """Publish the controller's prompt when it opens; close ours if it went away."""
-        state = self.state
-        pending = self.controller.pending_prompt
-        if state.open_prompt is not None and pending is not state.open_prompt:
-            await self.close_prompt(None, "withdrawn by the controller")
-        if (
-            pending is not None
-            and state.open_prompt is None
-            and pending.id not in state.closed_prompts
-        ):
-            state.open_prompt = pending
-            state.counts["prompts"] += 1
-            await self.bus.publish(PromptOpened(pending))
-            state.snapshot_due = True
+        """Publish the controller's prompts as they open; close ours that went away."""
+        await self.prompts.sync(self.controller.open_prompts)
 
     async def close_prompt(self, response: PromptResponse | None, reason: str) -> None:
-        """Close the open prompt (if any) on the runtime's behalf, e.g. withdrawn."""
-        prompt, self.state.open_prompt = self.state.open_prompt, None
-        if prompt is not None:
-            self.state.closed_prompts.add(prompt.id)
-            await self.bus.publish(PromptClosed(prompt.id, response, "runtime", reason))
+        """Withdraw every open prompt on the runtime's behalf (``response`` must be None)."""
+        assert response is None, "an answer closes its prompt through commands.answer"
+        await self.prompts.close_all(reason)
 
     async def drop(self, command: TeleopCommand, reason: str) -> None:
         """An operator's step that will not be carried out: counted and published."""
@@ -372,6 +365,7 @@ class Runtime:
             await asyncio.sleep(self.config.tick_s)
             self.bridge.heartbeat()  # this loop is alive; the bridge's deadman covers a hang
             await self.trials.check_time_limit()
+            await self.prompts.tick()
             await self.waypoints.sync()
             # The deadman's silence is watched on its own thread (self.deadman_watch).
             if self.clock() - self._last_snapshot >= period:

@@ -10,6 +10,7 @@ from typing import Any, Protocol
 from robot_bridge.types import Action, MapSpec, MoveResult, SensorFrame
 from server.control import Client
 from server.deliberation.belief import BeliefMap
+from server.deliberation.config import PromptPolicy
 from server.deliberation.decisions import Decision, Mode, Prompt, PromptResponse, Tag
 from server.deliberation.exploration import ExplorationWeights
 from server.deliberation.targeting import ExplorationState
@@ -34,6 +35,8 @@ class DeliberationController(Protocol):
     @property
     def pending_prompt(self) -> Prompt | None: ...
     @property
+    def open_prompts(self) -> tuple[Prompt, ...]: ...
+    @property
     def operator_driving(self) -> bool: ...
     @property
     def belief(self) -> BeliefMap: ...
@@ -57,8 +60,11 @@ class DeliberationController(Protocol):
     def operator_tag(self) -> Tag | None: ...
 
 
-ControllerFactory = Callable[[MapSpec, Mode, ExplorationWeights], DeliberationController]
-"""Makes a fresh controller for a map's extent, in a mode, with the operator's weights."""
+ControllerFactory = Callable[
+    [MapSpec, Mode, ExplorationWeights, PromptPolicy | None], DeliberationController
+]
+"""Makes a fresh controller for a map's extent, in a mode, with the operator's weights and
+a study condition's ``PromptPolicy`` (``None``: the factory's own)."""
 
 
 class EventSink(Protocol):
@@ -89,6 +95,9 @@ class RuntimeConfig:
     an operator or the experimenter to press Start. Later sessions always wait."""
     trial_time_limit_s: float | None = None
     """A trial ends itself this long after Start (``None``: only End or the robot ends it)."""
+    prompt_escalate_s: float | None = 20.0
+    """A prompt unanswered this long is escalated, and again every as long (``None``: never):
+    the console flashes it and tells the operators again (``server.runtime.prompt_board``)."""
     into_obstacle: str = "confirm"
     """An operator's forward move into a known obstacle: ``confirm``, ``refuse`` or
     ``allow`` (``server.runtime.obstacles``)."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from server.deliberation.config import PromptPolicy
 from server.deliberation.decisions import Mode, PromptKind
 from server.deliberation.exploration import ExplorationWeights
 from server.study.design import Design
@@ -35,6 +36,16 @@ class Condition:
     stuck_after: int
     autonomous_tag_p: float
     description: str = ""
+
+    def prompt_policy(self) -> PromptPolicy:
+        """This condition's prompt policy (the runtime's ``prompt_policy`` for its trials)."""
+        return PromptPolicy(
+            ask=self.ask,
+            dismiss_below=self.dismiss_below,
+            tag_above=self.tag_above,
+            stuck_after=self.stuck_after,
+            autonomous_tag_p=self.autonomous_tag_p,
+        )
 
 
 @dataclass(frozen=True, eq=False)

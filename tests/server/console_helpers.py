@@ -110,6 +110,10 @@ class ScriptedController:
     def pending_prompt(self) -> Prompt | None:
         return self.desk.open_prompt
 
+    @property
+    def open_prompts(self) -> tuple[Prompt, ...]:
+        return self.desk.open_prompts
+
     def set_mode(self, mode: Mode) -> None:
         self.mode = mode
         if mode is not Mode.SEMI_AUTO:
@@ -179,7 +183,9 @@ def scripted_factory(
     ``console.controllers``."""
     scripted = list(first)
 
-    def make(map_spec: MapSpec, mode: Mode, weights: ExplorationWeights) -> ScriptedController:
+    def make(
+        map_spec: MapSpec, mode: Mode, weights: ExplorationWeights, config: Any = None
+    ) -> ScriptedController:
         made = ScriptedController(
             map_spec, mode, weights, scripted if not console.controllers else later()
         )
