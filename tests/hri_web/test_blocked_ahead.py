@@ -9,11 +9,13 @@ the cell ahead and the map's edge to the west; climbable rubble to the north).
 
 from __future__ import annotations
 
+import pytest
 from playwright.sync_api import Page, expect
 
 from tests.hri_web.conftest import OPERATOR, Served, shot, wait_for
 from tests.hri_web.test_console import button, open_console, pose, press
 
+pytestmark = pytest.mark.timeout(300)  # software WebGL on a busy machine
 SLOW_MS = 60_000
 """Software WebGL on a busy 2-core machine can hold a tab for tens of seconds."""
 

@@ -2,7 +2,8 @@
 like an RViz goal pose), and a click on a cell it cannot go to is refused in plain words.
 
 The runtime, the controller (nearest-frontier brain), the simulator and the viser console
-are the real thing, served in-process, in semi-automatic mode on scene A. The test finds
+are the real thing, served in-process, on scene A, autonomous (no prompt opens a panel
+that would change the 3-D view's shape while the test aims at a cell). The test finds
 where a cell shows on the tab's canvas from the top-down view the map opens with
 (``map_layout.top_down_view``), fitted to the canvas the browser really has.
 """
@@ -12,7 +13,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from playwright.sync_api import Browser, Page, expect
+import pytest
+from playwright.sync_api import Browser, FloatRect, Page, expect
 
 import sim
 from hri_web.panels.map_controls import CANCEL, PICK
@@ -26,7 +28,7 @@ from server.deliberation.decisions import Mode
 from server.deliberation.exploration import ExplorationWeights
 from server.deliberation.targeting import NearestFrontierPicker
 from server.deliberation.waypoints import WaypointError, plan_waypoint
-from server.events import WaypointEnded, WaypointSet
+from server.events import FrameSensed, WaypointEnded, WaypointSet
 from server.robots import RobotFactory
 from server.runtime import Runtime, RuntimeConfig
 from sim.sensors import Sensors
@@ -35,6 +37,7 @@ from tests.hri_web.test_console import button, open_console
 from tests.server.console_helpers import Console, SpyDriver
 from tests.server.trial_helpers import heard
 
+pytestmark = pytest.mark.timeout(300)  # software WebGL on a busy machine
 START = 2  # (10, 1) facing east, in the open middle of the scene's north side
 MOVE_S = 1.0
 SLOW_MS = 60_000
@@ -42,13 +45,15 @@ SLOW_MS = 60_000
 
 
 def real_console() -> Console:
-    """Scene A with the real controller (nearest-frontier), semi-automatic, started."""
+    """Scene A with the real controller (nearest-frontier), autonomous, started."""
     scene = sim.load_scene(sim.shipped_scene_path("A"))
     world = sim.World(scene, START, seed=1)
     driver = SpyDriver(world, Sensors(scene, seed=2), move_seconds=MOVE_S, speed="real")
     console = Console(scene, driver, None)  # type: ignore[arg-type]
 
-    def controller(spec: MapSpec, mode: Mode, weights: ExplorationWeights) -> Controller:
+    def controller(
+        spec: MapSpec, mode: Mode, weights: ExplorationWeights, policy: object = None
+    ) -> Controller:
         return Controller(
             spec.width,
             spec.height,
@@ -63,20 +68,24 @@ def real_console() -> Console:
         Bridge(driver, quiet_s=1.0),
         controller,  # type: ignore[arg-type]
         start=START,
-        mode=Mode.SEMI_AUTO,
+        mode=Mode.AUTONOMOUS,
         config=RuntimeConfig(autostart=True, video_hz=0.0),  # no cameras: a lighter tab
         robots=RobotFactory(move_seconds=MOVE_S, seed=1),
     )
     return console
 
 
-def far_known_cell(runtime: Runtime) -> tuple[int, int] | None:
+def far_known_cell(runtime: Runtime, page: Page) -> tuple[int, int] | None:
     """A known passable cell 5–12 steps from the robot, the farthest such (not one it is
-    about to enter anyway)."""
+    about to enter anyway), outside the top left of the view where notifications show."""
     belief = runtime.controller.belief
     grid, pose = belief.grid.copy(), belief.pose
     best: tuple[int, tuple[int, int]] | None = None
+    box = canvas(page)
     for y, x in np.argwhere(PASSABLE[grid]):
+        u, v = where_on_canvas(box, runtime.map_spec, (int(x), int(y)))
+        if v < 0.4 and u < 0.75:
+            continue
         try:
             cost = plan_waypoint(grid, pose, (int(x), int(y))).cost
         except WaypointError:
@@ -86,14 +95,26 @@ def far_known_cell(runtime: Runtime) -> tuple[int, int] | None:
     return None if best is None else best[1]
 
 
-def click_cell(page: Page, spec: MapSpec, cell: tuple[int, int]) -> None:
-    """Click the centre of ``cell`` on the tab's 3-D view (the map's top-down view)."""
+def canvas(page: Page) -> FloatRect:
+    """Where the tab's 3-D view is on the page."""
     box = page.locator("canvas").first.bounding_box()
     assert box is not None
+    return box
+
+
+def where_on_canvas(box: FloatRect, spec: MapSpec, cell: tuple[int, int]) -> tuple[float, float]:
+    """Where the centre of ``cell`` shows on the 3-D view ``box``, 0…1 across and down (the
+    map's top-down view, fitted to the canvas)."""
     aspect = box["width"] / box["height"]
     view = top_down_view(spec.width * spec.cell_m, spec.height * spec.cell_m, aspect)
     x, y = (cell[0] + 0.5) * spec.cell_m, (spec.height - cell[1] - 0.5) * spec.cell_m
-    u, v = screen_of(view, (x, y, 0.05), aspect)
+    return screen_of(view, (x, y, 0.05), aspect)
+
+
+def click_cell(page: Page, spec: MapSpec, cell: tuple[int, int]) -> None:
+    """Click the centre of ``cell`` on the tab's 3-D view."""
+    box = canvas(page)
+    u, v = where_on_canvas(box, spec, cell)
     page.mouse.click(box["x"] + u * box["width"], box["y"] + v * box["height"])
 
 
@@ -134,9 +155,14 @@ def check_waypoint_clicks(page: Page, in_process_factory: Any) -> None:
     expect(button(page, PICK)).to_be_visible(timeout=SLOW_MS)  # one click, one pick
     assert runtime.waypoints.cell is None
 
-    goal = wait_for("a known cell a few steps away", lambda: far_known_cell(runtime), 30)
+    goal = wait_for("a known cell a few steps away", lambda: far_known_cell(runtime, page), 30)
     button(page, PICK).click()
     click_cell(page, spec, goal)
+    wait_for(
+        f"the waypoint {goal} to be set",
+        lambda: any(isinstance(e.body, WaypointSet) for e in events),
+        timeout=SLOW_MS / 1000,
+    )
     expect(page.get_by_text(f"The robot goes to cell ({goal[0]}, {goal[1]}) next.")).to_be_visible(
         timeout=SLOW_MS
     )
@@ -151,5 +177,7 @@ def check_waypoint_clicks(page: Page, in_process_factory: Any) -> None:
         )
 
     wait_for("the robot to reach the waypoint", reached, timeout=90)
-    pose = runtime.controller.belief.pose
-    assert pose is not None and (pose.x, pose.y) == goal
+    # It was there (it explores on afterwards): a look from the goal after the waypoint.
+    since = next(i for i, e in enumerate(events) if isinstance(e.body, WaypointSet))
+    looks = [e.body.frame.pose for e in events[since:] if isinstance(e.body, FrameSensed)]
+    assert any(p is not None and (p.x, p.y) == goal for p in looks)
