@@ -96,6 +96,8 @@ class App:
             autostart=settings.autostart,
             trial_time_limit_s=settings.trial_time_limit_s,
             prompt_escalate_s=settings.prompt_escalate_s,
+            into_obstacle=settings.into_obstacle,
+            obstacle_confirm_s=settings.obstacle_confirm_s,
         )
 
     def runtime(self) -> Runtime:

@@ -120,6 +120,12 @@ class Settings(BaseSettings):
     """After accepting a take-over prompt the operator drives until they press "Hand back to
     robot" (the paper's HC branch). ``False``: their first move that goes through hands the
     driving back (the study's simulated operators, as the lab's do)."""
+    into_obstacle: Literal["confirm", "refuse", "allow"] = "confirm"
+    """An operator's forward move into a known obstacle (the cell ahead is rubble the robot
+    cannot climb, a drop, a victim or the map's edge): ``confirm`` asks for a second press
+    of forward within ``obstacle_confirm_s``, ``refuse`` refuses it, ``allow`` drives."""
+    obstacle_confirm_s: float = Field(default=3.0, gt=0, le=30)
+    """How long after a refused forward move a second press drives into the obstacle."""
 
     deadman_s: float = Field(default=0.5, gt=0)
     """Silence of the driving client after which the robot gets an explicit STOP."""

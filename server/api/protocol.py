@@ -327,6 +327,13 @@ class State(_Message):
         description="During a take-over: one of the operator's moves went through; they may "
         "hand back when they choose.",
     )
+    waypoint: tuple[int, int] | None = Field(
+        None, description="The operator's waypoint the robot drives to next (null: none)."
+    )
+    ahead: Literal["clear", "caution", "blocked"] = Field(
+        "clear", description="The way ahead: blocked means a forward move would collide."
+    )
+    ahead_reason: str = Field("", description="Why, in plain words (show it as text).")
 
 
 class MapUpdate(_Message):
@@ -523,6 +530,9 @@ def state_message(event: Event, body: StateSnapshot, client_label: str | None) -
         driving=body.driving,
         estop_by=body.estop_by,
         takeover_resolved=body.takeover_resolved,
+        waypoint=body.waypoint,
+        ahead=body.ahead,  # type: ignore[arg-type]
+        ahead_reason=body.ahead_reason,
     )
 
 

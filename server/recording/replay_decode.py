@@ -105,6 +105,9 @@ def state_of(payload: dict[str, Any]) -> StateSnapshot:
         driving=DrivingState(payload.get("driving", DrivingState.ROBOT.value)),
         estop_by=payload.get("estop_by"),
         takeover_resolved=bool(payload.get("takeover_resolved", False)),
+        waypoint=None if payload.get("waypoint") is None else tuple(payload["waypoint"]),
+        ahead=payload.get("ahead", "clear"),
+        ahead_reason=payload.get("ahead_reason", ""),
     )
 
 

@@ -118,6 +118,8 @@ class OperatorCommands:
             )
         rt.control.require(client, what)
         rt.require_may_move(what)
+        frame = state.frame
+        rt.forward_guard.check(client, action, rt.ahead(), None if frame is None else frame.pose)
         superseded = state.command
         state.command = TeleopCommand(client, action, command_id, rt.clock())
         rt.deadman.arm(client)

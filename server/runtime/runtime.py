@@ -34,6 +34,7 @@ from robot_bridge.types import MapSpec
 from server.bus import EventBus, Subscription
 from server.control import Client, ControlAuthority, Deadman, EStopLatch, Role, role_title
 from server.deadman_watch import DeadmanWatch
+from server.deliberation.ahead import AheadCheck, look_ahead
 from server.deliberation.config import PromptPolicy
 from server.deliberation.decisions import Mode, Prompt, PromptResponse
 from server.deliberation.exploration import ExplorationWeights
@@ -52,6 +53,7 @@ from server.faults import FaultBoard
 from server.robots import RobotFactory
 from server.runtime.commands import OperatorCommands
 from server.runtime.loop import DeliberationLoop
+from server.runtime.obstacles import ForwardGuard, IntoObstacle
 from server.runtime.prompt_board import PromptBoard
 from server.runtime.reports import RobotReports
 from server.runtime.sessions import SessionSwitcher
@@ -64,6 +66,7 @@ from server.runtime.types import (
     SessionState,
     TeleopCommand,
 )
+from server.runtime.waypoints import WaypointDesk
 from server.trial import TrialEndReason
 
 __all__ = ["Runtime"]
@@ -133,6 +136,10 @@ class Runtime:
         self.sessions = SessionSwitcher(self)
         self.reports = RobotReports(self)
         self.trials = TrialDesk(self)
+        self.waypoints = WaypointDesk(self)
+        self.forward_guard = ForwardGuard(
+            IntoObstacle(self.config.into_obstacle), self.config.obstacle_confirm_s, clock
+        )
         bridge.on_event = self.reports.on_bridge_event
         self.reports.attach(bridge.driver)
 
@@ -241,6 +248,13 @@ class Runtime:
     def snapshot(self) -> StateSnapshot:
         """The console's state now."""
         return take_snapshot(self)
+
+    def ahead(self) -> AheadCheck:
+        """The way ahead of the robot now: the belief map's cell ahead, the newest IR."""
+        frame = self.state.frame
+        belief = self.controller.belief
+        pose = frame.pose if frame is not None else belief.pose
+        return look_ahead(belief.grid, pose, None if frame is None else frame.ir_mm)
 
     def map_cells(self) -> tuple[tuple[int, int, int], ...]:
         """Every cell of the belief map: ``(x, y, CellBelief value)``."""
@@ -371,6 +385,7 @@ class Runtime:
             self.bridge.heartbeat()  # this loop is alive; the bridge's deadman covers a hang
             await self.trials.check_time_limit()
             await self.prompts.tick()
+            await self.waypoints.sync()
             # The deadman's silence is watched on its own thread (self.deadman_watch).
             if self.clock() - self._last_snapshot >= period:
                 await self.publish_snapshot()

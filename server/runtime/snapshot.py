@@ -40,6 +40,7 @@ def take_snapshot(runtime: Runtime) -> StateSnapshot:
     faults = runtime.faults.active
     trial = runtime.trials.status()
     takeover = controller.operator_driving
+    ahead = runtime.ahead()
     return StateSnapshot(
         pose=state.frame.pose if state.frame is not None else belief.pose,
         mode=runtime.mode,
@@ -81,6 +82,9 @@ def take_snapshot(runtime: Runtime) -> StateSnapshot:
         ),
         estop_by=runtime.estop.by if runtime.estop.latched else None,
         takeover_resolved=takeover and controller.takeover_resolved,
+        waypoint=runtime.waypoints.cell,
+        ahead=ahead.level.value,
+        ahead_reason=ahead.reason,
     )
 
 

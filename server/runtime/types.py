@@ -13,6 +13,7 @@ from server.deliberation.belief import BeliefMap
 from server.deliberation.config import PromptPolicy
 from server.deliberation.decisions import Decision, Mode, Prompt, PromptResponse, Tag
 from server.deliberation.exploration import ExplorationWeights
+from server.deliberation.targeting import ExplorationState
 from server.events import Event, LinkReconnected
 
 __all__ = [
@@ -43,6 +44,8 @@ class DeliberationController(Protocol):
     def belief(self) -> BeliefMap: ...
     @property
     def utility(self) -> Any: ...
+    @property
+    def exploration(self) -> ExplorationState: ...
     @property
     def tagged(self) -> list[Tag]: ...
     @property
@@ -98,6 +101,11 @@ class RuntimeConfig:
     prompt_escalate_s: float | None = 20.0
     """A prompt unanswered this long is escalated, and again every as long (``None``: never):
     the console flashes it and tells the operators again (``server.runtime.prompt_board``)."""
+    into_obstacle: str = "confirm"
+    """An operator's forward move into a known obstacle: ``confirm``, ``refuse`` or
+    ``allow`` (``server.runtime.obstacles``)."""
+    obstacle_confirm_s: float = 3.0
+    """How long a press of forward confirms the refused one before it (``confirm``)."""
 
 
 @dataclass(frozen=True, slots=True)
