@@ -20,6 +20,7 @@ from server.deliberation.phase import Phase
 from server.driving import DrivingState, driving_state
 from server.errors import CommandError, ConsoleError, ControlError, NotPermittedError
 from server.events import Event, HandedBack
+from server.runtime.types import RuntimeConfig
 from server.trial import TrialState
 from sim.geometry import Heading
 from tests.server.console_helpers import make_console, run, settings
@@ -89,7 +90,9 @@ async def until(what: str, check: Callable[[], object], turns: int = 500) -> Non
 
 def test_an_accepted_takeover_lasts_until_the_operator_hands_back() -> None:
     console = make_console(
-        mode=Mode.SEMI_AUTO, script=[TAKEOVER, ActionDecision(Action.ROTATE_LEFT)]
+        mode=Mode.SEMI_AUTO,
+        script=[TAKEOVER, ActionDecision(Action.ROTATE_LEFT)],
+        config=RuntimeConfig(into_obstacle="allow"),  # the course's wall is the point here
     )
     events: list[Event] = []
 
