@@ -4,7 +4,7 @@ bar, a table per scene and case, the paper's statistics and, with ``--json``, ev
     hri-console evaluate --scenes DIR_OR_FILES... --controller maxq|flat|frontier|...
         [--policy FILE] [--cases all|equal,travel,...] [--repeats 6] [--json out.json]
         [--max-steps 3000] [--seed 0] [--jobs 1] [--weights W_L,W_P,W_Q]
-        [--coefficients "l=4,3,2 p=5,4,3,2 q=5,4,3,2 d=3,6,12,24"]
+        [--coefficients "l=4,3,2 p=5,4,3,2 q=5,4,3,2 d=3,6,12,24"] [--operator console|oracle]
 
 ``--controller`` takes one controller, several (comma-separated), or ``attribution``: the
 hand rules and the learners on the same runs (``server.lab.attribution``), with a table that
@@ -101,7 +101,7 @@ def _config_dict(
         "max_steps": {scene.name: config.step_limit(scene) for scene, _ in scenes},
         "seed": config.seed,
         "mode": "semi_auto",
-        "operator": "simulated",
+        "operator": config.operator,
         "coefficients": {
             "l": list(coefficients.l),
             "p": list(coefficients.p),
@@ -175,6 +175,13 @@ def evaluate(
         str | None,
         typer.Option(help="Exploration coefficients, e.g. 'l=4,3,2 q=6,4,3,2' (eqs. 8–10)."),
     ] = None,
+    operator: Annotated[
+        str,
+        typer.Option(
+            help="Who answers the prompts: console (sees only the console, makes mistakes) "
+            "or oracle (answers from the scene's truth; for comparison only)."
+        ),
+    ] = "console",
 ) -> None:
     """Run the paper's evaluation: every scene × start × weighting case × repeats."""
     from server.app import load_policy, load_scenes
@@ -194,6 +201,10 @@ def evaluate(
     err = Console(stderr=True, soft_wrap=True)
     try:
         names = parse_controllers(controller)
+        from server.lab.operators import OPERATORS
+
+        if operator not in OPERATORS:
+            raise InputError(f"--operator {operator!r}: give one of {', '.join(OPERATORS)}")
         if repeats < 1:
             raise InputError(f"--repeats {repeats}: must be at least 1")
         if max_steps is not None and max_steps < 1:
@@ -221,6 +232,7 @@ def evaluate(
                 max_steps=max_steps,
                 seed=seed,
                 coefficients=coefs,
+                operator=operator,
             )
             for name in names
         }

@@ -115,7 +115,7 @@ def print_outcome(
     out.print(
         f"{summary.controller}: {len(records)} runs, {explored} fully explored, "
         f"{sum(r.collision_total for r in records)} collisions, {found}/{total} victims "
-        f"found, {sum(r.false_tags for r in records)} false tags, "
+        f"found, {total - found} missed, {sum(r.false_tags for r in records)} false tags, "
         f"{sum(r.hc_requests for r in records)} HC requests",
         highlight=False,
     )

@@ -35,13 +35,23 @@ def scene_generate(
     count: Annotated[int, typer.Option(help="How many scenes.")] = 1,
     size: Annotated[str, typer.Option(help="WIDTHxHEIGHT, each 8..60.")] = "20x20",
     seed: Annotated[int, typer.Option(help="Seed of the first scene; then +1 each.")] = 0,
+    heat: Annotated[
+        str,
+        typer.Option(
+            help="plain (the shipped scenes' heat) or mixed: warm objects in the human band, "
+            "cooled and partly buried victims, a real sensor (docs/scenes.md)."
+        ),
+    ] = "plain",
 ) -> None:
     """Write random training scenes with the paper's properties (seeded, reproducible)."""
-    from sim import generate_scenes
+    from sim import GeneratorConfig, generate_scenes
 
     width, height = _size(size)
     try:
-        paths = generate_scenes(out_dir, count=count, width=width, height=height, seed=seed)
+        config = GeneratorConfig(heat=heat)
+        paths = generate_scenes(
+            out_dir, count=count, width=width, height=height, seed=seed, config=config
+        )
     except (ValueError, SimError) as error:
         raise fail(error) from None
     for path in paths:

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.errors import SceneGenerationError
+from sim.generator_heat import HEAT_MIXES, mix_heat
 from sim.geometry import Heading, Pose
 from sim.scene import DEFAULT_CELL_M, CellKind, Scene
 from sim.scene_io import save_scene
@@ -102,6 +103,14 @@ class GeneratorConfig:
             scenes have 70–74 %, and (0.55, 0.80) keeps generated ones dense but explorable.
         cell_m: cell side in metres, as in scene files.
         max_attempts: draws tried before giving up; a default draw almost always passes.
+        heat: ``"plain"`` (the default: the shipped scenes' heat, the ``ideal`` sensor) or
+            ``"mixed"``: victims that can be mistaken (``sim.generator_heat``) — warm objects
+            inside the human band, cooled and partly buried victims, the ``mlx90640``
+            sensor, all written as the scene's heat options.
+        warm_objects: extra ``H`` cells that are warm pipes, radiators or embers (``"mixed"``
+            only; counted like ``hot_objects``); 3.
+        cooled_share: expected share of victims whose skin reads cooled, 299–304 K
+            (``"mixed"`` only); 0.25.
     """
 
     victims: tuple[int, int] = (7, 8)
@@ -119,8 +128,12 @@ class GeneratorConfig:
     reachable_share: tuple[float, float] = (0.55, 0.80)
     cell_m: float = DEFAULT_CELL_M
     max_attempts: int = 20
+    heat: str = "plain"
+    warm_objects: int = 3
+    cooled_share: float = 0.25
 
     def __post_init__(self) -> None:
+        _require(self.heat in HEAT_MIXES, "heat", self.heat, " or ".join(HEAT_MIXES))
         low, high = _pair("victims", self.victims)
         _require(0 <= low <= high, "victims", self.victims, "(low, high), 0 <= low <= high")
         for key, (least, most) in _BOUNDS.items():
@@ -133,7 +146,8 @@ class GeneratorConfig:
         _require(math.isfinite(self.cell_m) and self.cell_m > 0, "cell_m", self.cell_m, "> 0")
         # Rubble and the placed objects are what is not reachable; if that cannot land in the
         # accepted range, no number of attempts would help.
-        items = (high + self.decoys + self.hot_objects + self.drops) / REFERENCE_AREA
+        warm = self.warm_objects if self.heat == "mixed" else 0
+        items = (high + self.decoys + self.hot_objects + warm + self.drops) / REFERENCE_AREA
         expected = 1 - self.rubble_density - items
         if not r_low <= expected <= r_high + 0.02:
             raise ValueError(
@@ -144,9 +158,11 @@ class GeneratorConfig:
 
 
 _BOUNDS: dict[str, tuple[float, float | None]] = {
-    **dict.fromkeys(("decoys", "hot_objects", "drops", "rooms", "boundaries"), (0, None)),
+    **dict.fromkeys(
+        ("decoys", "hot_objects", "drops", "rooms", "boundaries", "warm_objects"), (0, None)
+    ),
     **dict.fromkeys(("victim_spacing", "max_attempts"), (1, None)),
-    **dict.fromkeys(("buried_share", "climbable_door_share"), (0, 1)),
+    **dict.fromkeys(("buried_share", "climbable_door_share", "cooled_share"), (0, 1)),
     "rubble_density": (0, 0.45),
     "climbable_density": (0, 0.3),
 }
@@ -203,6 +219,8 @@ def generate_scene(
         scene = Scene(name=name, grid=grid, starts=starts, cell_m=config.cell_m, seed=seed)
         if _violations(scene, config):
             continue
+        if config.heat == "mixed":
+            scene = mix_heat(scene, hot=draft.hot, cooled_share=config.cooled_share)
         if len(scene.victims) >= draft.victims_low:
             return scene
         if best is None or len(scene.victims) > len(best.victims):
@@ -215,15 +233,23 @@ def generate_scene(
     )
 
 
-def generate_scenes(out_dir: Path, *, count: int, width: int, height: int, seed: int) -> list[Path]:
+def generate_scenes(
+    out_dir: Path,
+    *,
+    count: int,
+    width: int,
+    height: int,
+    seed: int,
+    config: GeneratorConfig | None = None,
+) -> list[Path]:
     """Write ``count`` generated scenes to ``out_dir/scene-<seed+i>.txt`` and return the paths.
 
-    Scene ``i`` is ``generate_scene(width, height, seed=seed + i)``; the directory is created
-    if needed and existing files of the same names are overwritten.
+    Scene ``i`` is ``generate_scene(width, height, seed=seed + i, config=config)``; the
+    directory is created if needed and existing files of the same names are overwritten.
     """
     count = _check_int("count", count, 1, None)
     seed = _check_int("seed", seed, 0, None)
-    scenes = [generate_scene(width, height, seed=seed + i) for i in range(count)]
+    scenes = [generate_scene(width, height, seed=seed + i, config=config) for i in range(count)]
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     return [save_scene(s, out_dir / f"scene-{s.seed}.txt") for s in scenes]
@@ -275,6 +301,7 @@ class _Draft:
         self.victims_low = scaled(config.victims[0], 3)
         self.victims_high = max(self.victims_low, scaled(config.victims[1], 3))
         self.decoys, self.hot = scaled(config.decoys, 1), scaled(config.hot_objects, 1)
+        self.warm = scaled(config.warm_objects, 1) if config.heat == "mixed" else 0
         self.drops = scaled(config.drops, 1)
         self.rooms = self._around(config.rooms * scale)
         self.boundaries = self._around(config.boundaries * scale)
@@ -303,7 +330,7 @@ class _Draft:
         self._top_up_rubble()
         self._place_drops()
         self._place_victims(starts)
-        self._place_others(_HOT, self.hot)
+        self._place_others(_HOT, self.hot + self.warm)
         self._place_others(_DECOY, self.decoys)
         return np.array(self.g, dtype=np.uint8).reshape(self.h, self.w), starts
 

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.geometry import Heading, Pose
+from sim.heat import ThermalOptions
 
 __all__ = ["DEFAULT_CELL_M", "CellKind", "Scene"]
 
@@ -68,7 +69,8 @@ _VICTIM = np.array([k.is_victim for k in CellKind])
 
 @dataclass(frozen=True, eq=False)
 class Scene:
-    """A scene: name, cell size, starts, optional seed and the grid of ``CellKind`` values.
+    """A scene: name, cell size, starts, optional seed, the grid of ``CellKind`` values and
+    its heat options (``sim.heat``: none by default).
 
     ``grid[y, x]`` is the kind of the cell in column ``x``, row ``y`` (row 0 north). The
     array is read-only; scenes compare equal when every field and every cell agree.
@@ -79,6 +81,7 @@ class Scene:
     starts: tuple[Pose, ...]
     cell_m: float = DEFAULT_CELL_M
     seed: int | None = None
+    thermal: ThermalOptions = field(default_factory=ThermalOptions)
     _reachable: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -93,9 +96,24 @@ class Scene:
         for start in self.starts:
             if not self.in_bounds(start.x, start.y):
                 raise ValueError(f"scene {self.name!r}: start {start} lies outside the grid")
+        self._check_thermal()
         reachable = self._flood(self.starts)
         reachable.setflags(write=False)
         object.__setattr__(self, "_reachable", reachable)
+
+    def _check_thermal(self) -> None:
+        if not isinstance(self.thermal, ThermalOptions):
+            raise ValueError(f"scene {self.name!r}: thermal must be sim.heat.ThermalOptions")
+        wants = [(s.x, s.y, "heat", (CellKind.HOT,)) for s in self.thermal.sources] + [
+            (v.x, v.y, "victim", (CellKind.VICTIM, CellKind.BURIED_VICTIM))
+            for v in self.thermal.victims
+        ]
+        for x, y, key, kinds in wants:
+            if not self.in_bounds(x, y) or self.kind(x, y) not in kinds:
+                chars = " or ".join(repr(k.char) for k in kinds)
+                raise ValueError(
+                    f"scene {self.name!r}: {key} option at {x} {y} needs a {chars} cell"
+                )
 
     # -- shape -------------------------------------------------------------------------
     @property
@@ -186,11 +204,14 @@ class Scene:
             and self.cell_m == other.cell_m
             and self.starts == other.starts
             and self.seed == other.seed
+            and self.thermal == other.thermal
             and np.array_equal(self.grid, other.grid)
         )
 
     def __hash__(self) -> int:
-        return hash((self.name, self.cell_m, self.starts, self.seed, self.grid.tobytes()))
+        return hash(
+            (self.name, self.cell_m, self.starts, self.seed, self.thermal, self.grid.tobytes())
+        )
 
     def rows(self) -> list[str]:
         """The grid as scene-file text rows."""

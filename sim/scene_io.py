@@ -18,6 +18,7 @@ import numpy as np
 from sim.errors import SceneFormatError
 from sim.geometry import Heading, Pose
 from sim.scene import CELL_CHARS, DEFAULT_CELL_M, CellKind, Scene
+from sim.scene_heat_io import HEAT_KEYS, HEAT_REPEATABLE, format_heat, parse_heat
 
 __all__ = [
     "SHIPPED_SCENES",
@@ -32,8 +33,8 @@ __all__ = [
 SHIPPED_SCENES = ("A", "B", "C")
 """The benchmark scenes that ship inside the package (``sim/scenes/``)."""
 
-_KEYS = ("scene", "cell_m", "start", "seed")
-_REPEATABLE = {"start"}
+_KEYS = ("scene", "cell_m", "start", "seed", *HEAT_KEYS)
+_REPEATABLE = {"start", *HEAT_REPEATABLE}
 _Number = TypeVar("_Number")
 
 
@@ -168,7 +169,10 @@ def parse_scene(text: str, *, path: str | Path | None = None) -> Scene:
             fail(f"start {value!r} is given twice", line_no, col)
         starts.append(pose)
 
-    return Scene(name=name, grid=grid, starts=tuple(starts), cell_m=cell_m, seed=seed)
+    thermal = parse_heat(headers, grid, fail)
+    return Scene(
+        name=name, grid=grid, starts=tuple(starts), cell_m=cell_m, seed=seed, thermal=thermal
+    )
 
 
 def format_scene(scene: Scene) -> str:
@@ -177,6 +181,7 @@ def format_scene(scene: Scene) -> str:
     lines += [f"# start: {start}" for start in scene.starts]
     if scene.seed is not None:
         lines.append(f"# seed: {scene.seed}")
+    lines += format_heat(scene.thermal)
     lines += scene.rows()
     return "\n".join(lines) + "\n"
 

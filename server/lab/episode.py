@@ -3,7 +3,10 @@ robot exits, falls or runs out of steps. Training and evaluation are built on it
 
 The loop is the runtime's (ARCHITECTURE.md, data flow) without the clocks and sockets:
 the robot is ``robot_bridge.SimRobot`` (the simulator in the robot's language, as every
-simulated driver has it), prompts go to a ``SimulatedOperator``, take-overs are driven by it.
+simulated driver has it), prompts go to a simulated operator (``server.lab.operators``; by
+default the ``ConsoleOperator``, who sees only what the console shows), take-overs are driven
+by it. The run's clock counts one second per decision plus the operator's reaction to each
+prompt and each move it drives (``operator_s``): the robot waits for an answer.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from robot_bridge.sim_robot import SimRobot
 from robot_bridge.types import MoveResult
 from server.deliberation.controller import Controller
 from server.deliberation.decisions import ActionDecision, ExitScene, Prompt, Tag
-from server.lab.operators import SimulatedOperator
+from server.lab.operators import ConsoleOperator, LabOperator
 from sim.coverage import measure_coverage
 from sim.scene import Scene
 
@@ -27,7 +30,8 @@ class Measures:
     """What one run did, as the paper's evaluation measures it: ``steps`` (the robot's and
     the operator's), ``coverage`` (the share, 0–1, of SCENES.md's cells to explore),
     ``collisions`` by kind of cell hit, ``hc_requests`` (the prompts the simulated operator
-    answered), ``operator_moves`` (the moves it drove after a take-over), the reward."""
+    answered), ``operator_moves`` (the moves it drove after a take-over), the reward, and
+    ``operator_s``: the seconds the operator took over its answers and moves."""
 
     steps: int
     fully_explored: bool
@@ -41,6 +45,7 @@ class Measures:
     exited: bool
     fell: bool
     reward: float
+    operator_s: float = 0.0
 
     @property
     def collision_total(self) -> int:
@@ -71,13 +76,14 @@ def run_episode(
     *,
     seed: int,
     max_steps: int = 3000,
-    operator: SimulatedOperator | None = None,
+    operator: LabOperator | None = None,
     sensor_noise: bool = True,
     stuck_probability: float | None = None,
     points: bool = True,
 ) -> EpisodeResult:
     """Run ``controller`` from ``scene.starts[start]`` until it exits, falls or has taken
-    ``max_steps`` robot steps (its own and the operator's)."""
+    ``max_steps`` robot steps (its own and the operator's). ``operator``: by default a
+    ``ConsoleOperator`` seeded by ``seed``."""
     if max_steps < 1:
         raise ValueError(f"max_steps = {max_steps!r}: must be at least 1")
     robot = SimRobot.in_scene(
@@ -88,9 +94,17 @@ def run_episode(
         sensor_noise=sensor_noise,
         stuck_probability=stuck_probability,
     )
-    operator = operator or SimulatedOperator(scene)
+    operator = operator or ConsoleOperator(seed=seed)
     clock = 0.0
-    controller.observe(robot.sense(clock, points=points))
+    operator_s = 0.0
+
+    def look() -> None:
+        """The robot senses; the operator glances at the console's map around it."""
+        controller.observe(robot.sense(clock, points=points))
+        if controller.pose is not None:
+            operator.watch(controller.belief, controller.pose)
+
+    look()
     exited = False
     idle = 0
     goal: tuple[int, int] | None = None
@@ -105,9 +119,11 @@ def run_episode(
             if goal is None:
                 goal = controller.goal()
             action = operator.drive(controller.belief, controller.pose, goal)
+            clock += operator.last_s
+            operator_s += operator.last_s
             result = robot.execute(action)
             controller.learn_from_operator(action, result)
-            controller.observe(robot.sense(clock, points=points))
+            look()
             continue
         goal = None
         decision = controller.decide()
@@ -120,10 +136,12 @@ def run_episode(
             result = robot.execute(decision.action)
             controller.feedback(decision.action, result)
             if result is not MoveResult.FELL:
-                controller.observe(robot.sense(clock, points=points))
+                look()
         elif isinstance(decision, Prompt):
             assert controller.pose is not None
             response = operator.answer(decision, controller.belief, controller.pose)
+            clock += operator.last_s
+            operator_s += operator.last_s
             controller.answer(decision.id, response)
         elif isinstance(decision, Tag):
             idle += 1
@@ -152,5 +170,6 @@ def run_episode(
         exited=exited,
         fell=robot.fallen,
         reward=float(controller.total_reward),
+        operator_s=operator_s,
         tags=tags,
     )

@@ -40,7 +40,7 @@ from server.deliberation.targeting import DirectionPicker, NearestFrontierPicker
 from server.deliberation.training_rules import TrainingRules
 from server.lab.episode import Measures, run_episode
 from server.lab.errors import EvaluationError
-from server.lab.operators import SceneJudge, SimulatedOperator
+from server.lab.operators import OPERATORS, SceneJudge, make_operator
 from sim.scene import Scene
 
 __all__ = [
@@ -119,7 +119,9 @@ def select_cases(
 class EvaluationConfig:
     """How to evaluate: the controller, the weighting cases (name, weights), the repeats of
     every scene × start × case, the step limit of a run, the base seed and the coefficients
-    of eqs. (8)–(10). ``ValueError`` names a bad field.
+    of eqs. (8)–(10), and the simulated operator who answers the prompts (``operator``:
+    ``"console"``, the default, sees only what the console shows; ``"oracle"`` answers from
+    the scene's truth, for comparison only). ``ValueError`` names a bad field.
 
     ``max_steps = None`` scales the limit with the scene (``step_limit``): 3000 steps, as in
     training (about four times what a good explorer needs on 20 × 20), or 4 per cell on a
@@ -132,8 +134,13 @@ class EvaluationConfig:
     max_steps: int | None = None
     seed: int = 0
     coefficients: ExplorationCoefficients = field(default_factory=ExplorationCoefficients)
+    operator: str = OPERATORS[0]
 
     def __post_init__(self) -> None:
+        if self.operator not in OPERATORS:
+            raise ValueError(
+                f"operator = {self.operator!r}: expected one of {', '.join(OPERATORS)}"
+            )
         if self.controller not in CONTROLLERS:
             raise ValueError(
                 f"controller = {self.controller!r}: expected one of {', '.join(CONTROLLERS)}"
@@ -197,6 +204,7 @@ class RunRecord(Measures):
     controller: str
     seed: int
     max_steps: int
+    operator: str = OPERATORS[0]
 
     def as_dict(self) -> dict[str, Any]:
         """The record as plain JSON-able values (with the totals ``collision_total`` and
@@ -271,8 +279,8 @@ def run_one(
     scene: Scene, spec: RunSpec, config: EvaluationConfig, policy: Policy | None = None
 ) -> RunRecord:
     """One run: a semi-autonomous controller with ``spec.case``'s weights, its prompts
-    answered by a ``SimulatedOperator``; the ``SceneJudge`` only scores the reward (a greedy
-    agent does not learn from it)."""
+    answered by ``config.operator`` (``make_operator``, seeded by the run's seed); the
+    ``SceneJudge`` only scores the reward (a greedy agent does not learn from it)."""
     controller = Controller(
         scene.width,
         scene.height,
@@ -291,7 +299,7 @@ def run_one(
             controller,
             seed=spec.seed,
             max_steps=config.step_limit(scene),
-            operator=SimulatedOperator(scene),
+            operator=make_operator(config.operator, scene, seed=spec.seed),
         )
     except Exception as exc:
         raise EvaluationError(
@@ -301,7 +309,11 @@ def run_one(
         ) from exc
     limit = config.step_limit(scene)
     return RunRecord(
-        **asdict(spec), controller=config.controller, max_steps=limit, **result.measures()
+        **asdict(spec),
+        controller=config.controller,
+        max_steps=limit,
+        operator=config.operator,
+        **result.measures(),
     )
 
 

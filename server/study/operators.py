@@ -15,8 +15,6 @@ out on the runtime, waiting each ``after_s`` on the runtime's clock first.
 
 from __future__ import annotations
 
-import dataclasses
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -25,6 +23,14 @@ import numpy as np
 
 from robot_bridge.types import Action
 from server.deliberation.decisions import PromptResponse
+from server.deliberation.operator_model import (
+    OperatorModel,
+    answer_direction,
+    answer_takeover,
+    answer_victim,
+    reaction_time,
+    wrong,
+)
 from server.study.operators_drive import Driver
 from server.study.operators_view import ConsoleView
 
@@ -37,63 +43,6 @@ __all__ = [
     "SimulatedOperator",
     "TagAhead",
 ]
-
-
-@dataclass(frozen=True, slots=True)
-class OperatorModel:
-    """A simulated participant's parameters (docs/studies.md lists each with its reason).
-
-    Times are seconds of the console's clock, drawn from a log-normal distribution with the
-    given median and log-spread ``time_spread``.
-    """
-
-    reaction_s: float = 2.5
-    """Median time from a prompt appearing to its answer."""
-    command_s: float = 1.0
-    """Median time from the look after a move to the next teleop command (or tag)."""
-    time_spread: float = 0.35
-    """Log-normal spread (σ of the logarithm) of both times."""
-    answer_error: float = 0.05
-    """Chance that a judgement is wrong: a victim prompt answered the other way, a takeover
-    refused, a direction other than the one meant, a tag judgement flipped."""
-    heat_noise_k: float = 1.0
-    """σ (kelvin) of the operator's reading of a thermal image: one offset per look."""
-    human_low_k: float = 303.0
-    human_high_k: float = 313.0
-    """The human heat band (30–40 °C) the operator knows a person shows."""
-    tag_pixels: int = 10
-    """Teleop: pixels in the human band, facing something that is not open ground, at which
-    the operator judges a victim lies in the cell ahead (a mostly buried victim one cell
-    away shows 12)."""
-    view_cells: int = 3
-    """The operator registers the console's map only this close (cells) to the robot."""
-    drive_error: float = 0.03
-    """Chance that a teleop command is another primitive than the one meant."""
-    gives_up_after: int = 4
-    """Failed moves into one cell after which the operator stops trying to reach it."""
-
-    def __post_init__(self) -> None:
-        for name in ("reaction_s", "command_s", "time_spread", "heat_noise_k"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"OperatorModel.{name} = {value!r}: must be a number ≥ 0")
-        for name in ("answer_error", "drive_error"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and 0 <= value <= 1):
-                raise ValueError(f"OperatorModel.{name} = {value!r}: a chance, from 0 to 1")
-        if not self.human_low_k < self.human_high_k:
-            raise ValueError(
-                f"OperatorModel: human_low_k = {self.human_low_k!r} must be below "
-                f"human_high_k = {self.human_high_k!r}"
-            )
-        for name in ("tag_pixels", "view_cells", "gives_up_after"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise ValueError(f"OperatorModel.{name} = {value!r}: a whole number ≥ 0")
-
-    def as_dict(self) -> dict[str, Any]:
-        """Every parameter by name (the run's record and the report show them)."""
-        return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -202,35 +151,20 @@ class SimulatedOperator:
 
     def _time(self, kind: str) -> float:
         median = self.model.reaction_s if kind == "reaction" else self.model.command_s
-        return float(median * math.exp(self.model.time_spread * self.rng.standard_normal()))
+        return reaction_time(median, self.model, self.rng)
 
     def _wrong(self) -> bool:
-        return bool(self.rng.random() < self.model.answer_error)
+        return wrong(self.model, self.rng)
 
     def _answer(self, prompt: Mapping[str, Any]) -> PromptResponse:
         kind = prompt["kind"]
         if kind == "victim":
-            victim = self._victim_in(prompt)
-            if self._wrong():
-                victim = not victim
-            return PromptResponse.TAG if victim else PromptResponse.REJECT
+            crop = prompt.get("thermal_crop")
+            kelvin = None if crop is None else crop.get("kelvin")
+            return answer_victim(kelvin, prompt.get("p"), self.model, self.rng)
         if kind == "takeover":
-            return PromptResponse.REJECT if self._wrong() else PromptResponse.TAKE_CONTROL
-        meant = self.driver.direction()
-        if self._wrong():
-            others = [h for h in ("N", "E", "S", "W") if h != meant.value]
-            return PromptResponse(others[int(self.rng.integers(len(others)))])
-        return meant
-
-    def _victim_in(self, prompt: Mapping[str, Any]) -> bool:
-        """A victim prompt judged from its evidence: the crop's hottest pixel, as the
-        operator reads it, lies in the human band (no crop: ``p`` ≥ 0.5)."""
-        crop = prompt.get("thermal_crop")
-        if crop is None or not crop.get("kelvin"):
-            p = prompt.get("p")
-            return p is not None and float(p) >= 0.5
-        hottest = max(float(k) for k in crop["kelvin"]) + self._reading_offset()
-        return self.model.human_low_k <= hottest <= self.model.human_high_k
+            return answer_takeover(self.model, self.rng)
+        return answer_direction(self.driver.direction(), self.model, self.rng)
 
     def _reading_offset(self) -> float:
         return float(self.model.heat_noise_k * self.rng.standard_normal())

@@ -18,9 +18,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from robot_bridge.types import Action, Heading, Pose
+from robot_bridge.types import Action, Pose
 from server.deliberation.decisions import PromptResponse
 from server.deliberation.frontier import nearest_frontier_plan
+from server.deliberation.operator_model import heading_to
 from server.deliberation.planning import Plan
 from server.study.operators_view import ConsoleView
 
@@ -98,12 +99,4 @@ class Driver:
         pose = self.view.pose
         assert pose is not None
         plan = self.plan()
-        if plan is None:
-            return PromptResponse(pose.heading.name)
-        tx, ty = plan.target.cell
-        east, north = tx - pose.x, pose.y - ty
-        if abs(east) > abs(north):
-            heading = Heading.E if east > 0 else Heading.W
-        else:
-            heading = Heading.N if north > 0 else Heading.S
-        return PromptResponse(heading.name)
+        return heading_to(pose, None if plan is None else plan.target.cell)

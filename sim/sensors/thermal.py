@@ -6,6 +6,11 @@ range). Decoys are as cold as the room. Each source is a warm rectangle at its c
 shrinks with distance because the camera sees angles, and a pixel only partly covered by a
 source mixes its temperature with the background, as a real thermopile pixel does.
 Non-climbable rubble between the camera and a source hides it (line of sight).
+
+A scene's heat options (``sim.heat``) change this: warm objects inside the human band on ``H``
+cells (pipes, radiators, embers: their size, height above the floor and temperature), cooled
+and partly buried victims, and the ``mlx90640`` sensor (its NETD, fixed per-pixel offsets,
+every source seen through its emissivity). Without options a scene renders as before.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.geometry import Pose
+from sim.heat import HEAT_KINDS, SKIN_EMISSIVITY, apparent_k
 from sim.scene import CellKind, Scene
 
 __all__ = ["THERMAL_SHAPE", "ThermalParameters", "ThermalSensor"]
@@ -67,21 +73,60 @@ class ThermalSensor:
         self._background = np.repeat(
             (p.ambient_k + p.floor_gradient_k * (0.5 - frac))[:, None], cols, axis=1
         ).astype(np.float32)
-        sizes = {
-            CellKind.VICTIM: (p.victim_size, p.human_k),
-            CellKind.BURIED_VICTIM: (p.buried_size, p.human_k),
-            CellKind.HOT: (p.hot_size, p.hot_k),
-        }
-        cells = [
-            (x, y, *sizes[scene.kind(x, y)])
+        options = scene.thermal
+        model = options.model
+        self.noise_k = (
+            options.noise_k
+            if options.noise_k is not None
+            else (p.noise_k if options.sensor == "ideal" else model.noise_k)
+        )
+        """σ of the per-frame pixel noise, K: the scene's ``thermal_noise_k``, else its
+        sensor's NETD (the ``ideal`` sensor's is ``ThermalParameters.noise_k``)."""
+        self.offsets: np.ndarray | None = None
+        """The sensor's fixed per-pixel offsets, K (the same every frame; ``None``: none)."""
+        if model.offset_k > 0:
+            pattern = np.random.default_rng([scene.seed or 0, 90640])
+            self.offsets = (pattern.standard_normal(THERMAL_SHAPE) * model.offset_k).astype(
+                np.float32
+            )
+        self._sources = [
+            source
             for y in range(scene.height)
             for x in range(scene.width)
-            if scene.kind(x, y) in sizes
+            if (source := self._source(x, y, model.radiometric)) is not None
         ]
-        self._sources = cells
-        self._src_xy = np.array([(c[0], c[1]) for c in cells], dtype=float).reshape(-1, 2)
+        self._src_xy = np.array([(c[0], c[1]) for c in self._sources], dtype=float).reshape(-1, 2)
         self._rubble = scene.grid == CellKind.RUBBLE
         self._sight: dict[tuple[int, int, int], bool] = {}
+
+    def _source(
+        self, x: int, y: int, radiometric: bool
+    ) -> tuple[int, int, tuple[float, float], float, float] | None:
+        """``(x, y, (width, height), bottom, apparent kelvin)`` of the heat at a cell."""
+        p, kind, options = self.params, self.scene.kind(x, y), self.scene.thermal
+        if kind.is_victim:
+            victim = options.victim_at(x, y)
+            size = p.victim_size if kind is CellKind.VICTIM else p.buried_size
+            temp, emissivity = p.human_k, SKIN_EMISSIVITY if radiometric else 1.0
+            if victim is not None:
+                if victim.exposed is not None:
+                    scale = math.sqrt(victim.exposed)
+                    size = (p.victim_size[0] * scale, p.victim_size[1] * scale)
+                temp = victim.skin_k if victim.skin_k is not None else temp
+                emissivity = victim.emissivity if victim.emissivity is not None else emissivity
+            return x, y, size, 0.0, apparent_k(temp, emissivity, p.ambient_k)
+        if kind is not CellKind.HOT:
+            return None
+        source = options.source_at(x, y)
+        name = "hot" if source is None else source.kind
+        spec = HEAT_KINDS[name]
+        size = p.hot_size if name == "hot" else (spec.width_m, spec.height_m)
+        temp = p.hot_k if name == "hot" else spec.temp_k
+        emissivity = spec.emissivity if radiometric else 1.0
+        if source is not None:
+            temp = source.temp_k if source.temp_k is not None else temp
+            emissivity = source.emissivity if source.emissivity is not None else emissivity
+        return x, y, size, spec.bottom_m, apparent_k(temp, emissivity, p.ambient_k)
 
     def _blocked(self, x0: float, y0: float, x1: float, y1: float, skip: tuple[int, int]) -> bool:
         """Whether non-climbable rubble lies on the segment between two cell-centre points."""
@@ -126,7 +171,7 @@ class ThermalSensor:
         cell = self.scene.cell_m
         # Far sources first so that nearer ones paint over them.
         for i in candidates[np.argsort(-distance[candidates])]:
-            sx, sy, (width, height), temp = self._sources[i]
+            sx, sy, (width, height), base, temp = self._sources[i]
             key = (int(x), int(y), int(i))
             blocked = self._sight.get(key) if on_cell else None
             if blocked is None:
@@ -140,9 +185,9 @@ class ThermalSensor:
             centre = -bearing[i]  # image columns grow to the right
             half = math.atan(width / 2 / d)
             cols = _coverage(self._col_edges, centre - half, centre + half)
-            # Rows grow downwards: the source spans floor (0 m) to `height`.
-            top = -math.atan((height - p.camera_height_m) / d)
-            bottom = -math.atan((0.0 - p.camera_height_m) / d)
+            # Rows grow downwards: the source spans `base` (0 m: the floor) to `base + height`.
+            top = -math.atan((base + height - p.camera_height_m) / d)
+            bottom = -math.atan((base - p.camera_height_m) / d)
             rows = _coverage(self._row_edges, top, bottom)
             cover = np.outer(rows, cols).astype(np.float32)
             frame += cover * (np.float32(temp) - frame)
@@ -153,9 +198,12 @@ class ThermalSensor:
         return self._noisy(self.clean(pose), rng)
 
     def _noisy(self, frame: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
-        if rng is None or self.params.noise_k == 0:
+        """The sensor's imperfections over a clean frame: its fixed offsets and its noise
+        (neither when ``rng`` is ``None``: the noise-free reading)."""
+        if rng is None:
             return frame
-        frame += rng.standard_normal(frame.shape, dtype=np.float32) * np.float32(
-            self.params.noise_k
-        )
+        if self.offsets is not None:
+            frame += self.offsets
+        if self.noise_k > 0:
+            frame += rng.standard_normal(frame.shape, dtype=np.float32) * np.float32(self.noise_k)
         return frame

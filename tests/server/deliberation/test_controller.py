@@ -367,12 +367,12 @@ POCKET = """\
 def test_the_simulated_operator_gets_moving_once_its_goal_is_faced() -> None:
     """Facing a rubble goal with rubble behind, the operator must turn to open floor and go
     (it used to turn back and forth between facing the goal and the next heading)."""
-    from server.lab.operators import SimulatedOperator
+    from server.lab.operators import OracleOperator
 
     scene = small_scene(POCKET)
     controller = frontier_controller(scene)
     start(controller, scene)
-    operator = SimulatedOperator(scene)
+    operator = OracleOperator(scene)
     pose = Pose(1, 1, Heading.N)  # rubble ahead (the goal) and behind; open floor east
     actions = []
     for _ in range(4):

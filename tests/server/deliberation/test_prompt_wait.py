@@ -28,7 +28,7 @@ from server.deliberation.decisions import (
 )
 from server.deliberation.errors import ConfigError
 from server.deliberation.targeting import DirectionPicker, ExplorationState
-from server.lab.operators import SimulatedOperator
+from server.lab.operators import OracleOperator
 from server.policy_files import shipped_policy
 
 _POLICY = shipped_policy()
@@ -48,7 +48,7 @@ class Run:
             config=ControllerConfig(**config),  # type: ignore[arg-type]
         )
         self.robot = SimRobot.in_scene(self.scene, 0, seed=0, sensor_seed=0)
-        self.operator = SimulatedOperator(self.scene)
+        self.operator = OracleOperator(self.scene)
         self.clock = 0.0
         self.controller.observe(self.robot.sense(self.clock))
 
