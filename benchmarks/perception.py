@@ -18,7 +18,16 @@ classification), ``estimate_victim`` against the same h and s found with
 ``scipy.ndimage.label``. Targets: every class and case ≥ 99 % right; both functions
 ≥ 5,000 frames/s, so that perception never slows the simulator's 5,000 sensed steps/s.
 
+Victims that can be mistaken (``_perception_mistakes``): on generated scenes with warm
+objects in the human band, cooled and partly buried victims and a real sensor (``--heat
+mixed``, and the shipped make-up ``plain`` for contrast), the ROC and precision / recall of
+``p = f(h, s)`` over candidates, and victims found, missed and false tags of the robot alone,
+with the lab's console-only operator and with the oracle. ``--only mistakes`` runs this part
+alone.
+
     python benchmarks/perception.py [--frames 1000] [--seconds 2] [--json PATH]
+        [--only all|mistakes] [--heat mixed,plain] [--mistake-scenes 30]
+        [--mistake-frames 3] [--run-scenes 10]
 """
 
 from __future__ import annotations
@@ -44,6 +53,8 @@ from scipy import ndimage  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import calls_per_second, report  # noqa: E402
+from _perception_mistakes import show as show_mistakes  # noqa: E402
+from _perception_mistakes import study as mistake_study  # noqa: E402
 
 import sim  # noqa: E402
 from server.deliberation.terrain import TerrainClass, classify_terrain  # noqa: E402
@@ -233,7 +244,27 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=2.0, help="time per speed figure")
     parser.add_argument("--max-scenes", type=int, default=400, help="generated scenes to scan")
     parser.add_argument("--json", metavar="PATH", help="write the results as JSON")
+    parser.add_argument("--only", choices=("all", "mistakes"), default="all")
+    parser.add_argument("--heat", default="mixed,plain", help="generated heat mixes, in order")
+    parser.add_argument("--mistake-scenes", type=int, default=30, help="scenes of candidates")
+    parser.add_argument("--mistake-frames", type=int, default=3, help="frames per look")
+    parser.add_argument("--run-scenes", type=int, default=10, help="scenes of runs (× 3 starts)")
     args = parser.parse_args()
+    heats = tuple(h.strip() for h in args.heat.split(","))
+    for heat in heats:
+        if heat not in ("mixed", "plain"):
+            parser.error(f"--heat {args.heat!r}: {heat!r} is not a heat mix; give mixed, plain")
+    for name in ("mistake_scenes", "mistake_frames", "run_scenes"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be at least 1")
+    with Progress(transient=True) as progress:
+        mistakes = mistake_study(
+            heats, args.mistake_scenes, args.mistake_frames, args.run_scenes, progress
+        )
+    mistake_rows = show_mistakes(Console(), mistakes)
+    if args.only == "mistakes":
+        report("perception", mistake_rows, {"mistakes": mistakes}, {}, args.json)
+        return 0
 
     with Progress(transient=True) as progress:
         depth, thermal, sources, cell_mm = collect(args.frames, args.max_scenes, progress)
@@ -313,6 +344,7 @@ def main() -> int:
                 "target ≥ 99",
             )
         )
+    rows += mistake_rows
     rows += [
         ("classify_terrain", terrain_fps, "frames/s", f"target ≥ {SPEED_TARGET:,.0f}"),
         ("baseline: numpy lstsq plane fit", lstsq_fps, "frames/s", "the fit alone"),
@@ -331,6 +363,7 @@ def main() -> int:
             "victim_call_accuracy": correct,
             "victim_p_range": {c: list(r) for c, r in p_range.items()},
             "victim_p_by_distance": by_distance,
+            "mistakes": mistakes,
             "classify_terrain_frames_per_s": terrain_fps,
             "estimate_victim_frames_per_s": victim_fps,
             "targets": {

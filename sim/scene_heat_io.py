@@ -59,8 +59,12 @@ def parse_heat(headers: dict[str, list[Header]], grid: np.ndarray, fail: Fail) -
         ):
             cell = (item.x, item.y)
             if cell in seen:
-                fail(f"{key} {item.x} {item.y}: the cell already has heat options (line "
-                     f"{seen[cell]}); give each cell one line", line, col)  # fmt: skip
+                fail(
+                    f"{key} {item.x} {item.y}: the cell already has heat options (line "
+                    f"{seen[cell]}); give each cell one line",
+                    line,
+                    col,
+                )
             seen[cell] = line
     return ThermalOptions(
         sensor=sensor,
@@ -92,25 +96,43 @@ def _entry(key: str, header: Header, grid: np.ndarray, fail: Fail) -> HeatSource
     heat_kind = "hot"
     if key == "heat":
         if kind is not CellKind.HOT:
-            fail(f"heat {value!r}: cell {x} {y} is {kind.char!r}; heat options go on 'H' cells",
-                 line, col)  # fmt: skip
+            fail(
+                f"heat {value!r}: cell {x} {y} is {kind.char!r}; heat options go on 'H' cells",
+                line,
+                col,
+            )
         if not rest or "=" in rest[0][1]:
-            fail(f"heat {value!r}: give the kind after 'x y', one of {', '.join(HEAT_KINDS)}",
-                 line, rest[0][0] if rest else col)  # fmt: skip
+            fail(
+                f"heat {value!r}: give the kind after 'x y', one of {', '.join(HEAT_KINDS)}",
+                line,
+                rest[0][0] if rest else col,
+            )
         heat_col, heat_kind = rest[0]
         if heat_kind not in HEAT_KINDS:
-            fail(f"heat {value!r}: kind {heat_kind!r} is unknown; the kinds are "
-                 f"{', '.join(HEAT_KINDS)}", line, heat_col)  # fmt: skip
+            fail(
+                f"heat {value!r}: kind {heat_kind!r} is unknown; the kinds are "
+                f"{', '.join(HEAT_KINDS)}",
+                line,
+                heat_col,
+            )
         rest = rest[1:]
     elif kind not in (CellKind.VICTIM, CellKind.BURIED_VICTIM):
-        fail(f"victim {value!r}: cell {x} {y} is {kind.char!r}; victim options go on 'V' or "
-             "'v' cells", line, col)  # fmt: skip
+        fail(
+            f"victim {value!r}: cell {x} {y} is {kind.char!r}; victim options go on 'V' or "
+            "'v' cells",
+            line,
+            col,
+        )
     values: dict[str, float] = {}
     for at_col, text in rest:
         field, sep, number = text.partition("=")
         if not sep or field not in _FIELDS[key]:
-            fail(f"{key} {value!r}: {text!r} is not a field; the fields are "
-                 f"{', '.join(f + '=NUMBER' for f in _FIELDS[key])}", line, at_col)  # fmt: skip
+            fail(
+                f"{key} {value!r}: {text!r} is not a field; the fields are "
+                f"{', '.join(f + '=NUMBER' for f in _FIELDS[key])}",
+                line,
+                at_col,
+            )
         if field in values:
             fail(f"{key} {value!r}: field {field!r} given twice", line, at_col)
         try:

@@ -31,7 +31,9 @@ class Measures:
     the operator's), ``coverage`` (the share, 0–1, of SCENES.md's cells to explore),
     ``collisions`` by kind of cell hit, ``hc_requests`` (the prompts the simulated operator
     answered), ``operator_moves`` (the moves it drove after a take-over), the reward, and
-    ``operator_s``: the seconds the operator took over its answers and moves."""
+    ``operator_s``: the seconds the operator took over its answers and moves;
+    ``robot_found`` and ``robot_false_tags``: of the victims found and the false tags, those
+    the robot tagged itself (without the operator: the robot-alone figures)."""
 
     steps: int
     fully_explored: bool
@@ -46,6 +48,8 @@ class Measures:
     fell: bool
     reward: float
     operator_s: float = 0.0
+    robot_found: int = 0
+    robot_false_tags: int = 0
 
     @property
     def collision_total(self) -> int:
@@ -157,6 +161,7 @@ def run_episode(
     victims = set(scene.victims)
     tags = [t.cell for t in controller.tagged]
     found = len(victims & set(tags))
+    own = [t.cell for t in controller.tagged if not t.by_operator]
     return EpisodeResult(
         steps=robot.steps,
         fully_explored=coverage.fully_explored,
@@ -171,5 +176,7 @@ def run_episode(
         fell=robot.fallen,
         reward=float(controller.total_reward),
         operator_s=operator_s,
+        robot_found=len(victims & set(own)),
+        robot_false_tags=sum(1 for c in own if c not in victims),
         tags=tags,
     )
