@@ -35,8 +35,8 @@ from server.deliberation.targeting import NearestFrontierPicker
 from server.deliberation.training_rules import TrainingRules
 from server.deliberation.victims import estimate_victim
 from server.lab.episode import run_episode
-from server.lab.evaluation import EvaluationConfig, RunSpec, run_one, run_seed
-from server.lab.operators import ConsoleOperator, SceneJudge
+from server.lab.evaluation import EvaluationConfig, RunSpec, run_seed
+from server.lab.operators import SceneJudge, make_operator
 from sim import CellKind, Heading, Pose
 from sim.sensors import Sensors
 
@@ -154,14 +154,15 @@ def _pr(found: int, false: int, total: int) -> dict[str, float]:
     }
 
 
-def _alone(scene: sim.Scene, spec: RunSpec, config: EvaluationConfig) -> dict[str, int]:
-    """The robot without an operator: autonomous, the same seed as the operator's runs."""
+def _episode(scene: sim.Scene, spec: RunSpec, config: EvaluationConfig, mode: Mode) -> Any:
+    """One run as ``evaluation.run_one`` makes it for the frontier controller (same brain,
+    picker, rules, seed, step limit and ``config.operator``), in ``mode``; with its tags."""
     controller = Controller(
         scene.width,
         scene.height,
         cell_m=scene.cell_m,
         brain=FrontierBrain(),
-        mode=Mode.AUTONOMOUS,
+        mode=mode,
         weights=config.weights_of(spec.case),
         picker=NearestFrontierPicker(),
         rules=TrainingRules(SceneJudge(scene), shield=True),
@@ -173,43 +174,51 @@ def _alone(scene: sim.Scene, spec: RunSpec, config: EvaluationConfig) -> dict[st
         controller,
         seed=spec.seed,
         max_steps=config.step_limit(scene),
-        operator=ConsoleOperator(seed=spec.seed),
+        operator=make_operator(config.operator, scene, seed=spec.seed),
     )
-    assert result.hc_requests == 0, "an autonomous robot asked the operator"
-    return {
-        "found": result.victims_found,
-        "total": result.victims_total,
-        "false": result.false_tags,
-    }
+    if mode is Mode.AUTONOMOUS:
+        assert result.hc_requests == 0, "an autonomous robot asked the operator"
+    return result
 
 
 def run_study(scenes: list[sim.Scene], progress: Any = None) -> dict[str, Any]:
-    """Victims found, missed and false tags per way (robot alone, + console, + oracle)."""
+    """Victims found, missed and false tags per way (robot alone, + console, + oracle),
+    with the missed victims and the false tags by kind of cell."""
     cases = tuple((c, WEIGHTING_CASES[c]) for c in CASES)
     configs = {
         op: EvaluationConfig(controller="frontier", cases=cases, repeats=1, operator=op)
         for op in ("console", "oracle")
     }
-    totals = {way: {"found": 0, "total": 0, "false": 0} for way in (*WAYS, "robot's own tags")}
+    ways = (*WAYS, "robot's own tags")
+    totals = {way: {"found": 0, "total": 0, "false": 0} for way in ways}
+    missed: dict[str, dict[str, int]] = {way: {} for way in ways}
+    false: dict[str, dict[str, int]] = {way: {} for way in ways}
     runs = []
     for scene in scenes:
         for start in range(len(scene.starts)):
             seed = run_seed(0, scene.name, start, CASES[0], 0)
             spec = RunSpec(scene.name, start, CASES[0], 0, seed)
-            alone = _alone(scene, spec, configs["console"])
-            console = run_one(scene, spec, configs["console"])
-            oracle = run_one(scene, spec, configs["oracle"])
-            row = {
-                WAYS[0]: alone,
-                WAYS[1]: _counts(console.victims_found, console.victims_total, console.false_tags),
-                WAYS[2]: _counts(oracle.victims_found, oracle.victims_total, oracle.false_tags),
-                "robot's own tags": _counts(
-                    console.robot_found, console.victims_total, console.robot_false_tags
-                ),
+            alone = _episode(scene, spec, configs["console"], Mode.AUTONOMOUS)
+            console = _episode(scene, spec, configs["console"], Mode.SEMI_AUTO)
+            oracle = _episode(scene, spec, configs["oracle"], Mode.SEMI_AUTO)
+            tags = {
+                WAYS[0]: set(alone.tags),
+                WAYS[1]: set(console.tags),
+                WAYS[2]: set(oracle.tags),
+                "robot's own tags": set(console.own_tags),
             }
-            for way, counts in row.items():
-                for key in counts:
-                    totals[way][key] += counts[key]
+            row = {}
+            for way, tagged in tags.items():
+                found = [v for v in scene.victims if v in tagged]
+                wrong = [c for c in tagged if not scene.kind(*c).is_victim]
+                row[way] = _counts(len(found), len(scene.victims), len(wrong))
+                for key in row[way]:
+                    totals[way][key] += row[way][key]
+                for cell in scene.victims:
+                    if cell not in tagged:
+                        _add(missed[way], case_of(scene, *cell) or "?")
+                for cell in wrong:
+                    _add(false[way], case_of(scene, *cell) or scene.kind(*cell).name.lower())
             runs.append(
                 {
                     **asdict(spec),
@@ -230,11 +239,17 @@ def run_study(scenes: list[sim.Scene], progress: Any = None) -> dict[str, Any]:
                     for k, v in _pr(t["found"], t["false"], t["total"]).items()
                     if k in ("precision", "recall")
                 },
+                "missed_by_kind": dict(sorted(missed[way].items())),
+                "false_tags_by_kind": dict(sorted(false[way].items())),
             }
             for way, t in totals.items()
         },
         "runs": runs,
     }
+
+
+def _add(counter: dict[str, int], key: str) -> None:
+    counter[key] = counter.get(key, 0) + 1
 
 
 def _counts(found: int, total: int, false: int) -> dict[str, int]:
@@ -295,6 +310,8 @@ def show(console: Any, results: dict[str, Any]) -> list[tuple[str, float, str, s
         table = Table(title=f"victims in runs, {heat} scenes ({r['run_scenes']} scenes × 3 starts)")
         for column in ("who", "found", "missed", "false tags", "precision", "recall"):
             table.add_column(column, justify="left" if column == "who" else "right")
+        table.add_column("missed, by kind")
+        table.add_column("false tags, by kind")
         for way, w in r["runs"]["ways"].items():
             table.add_row(
                 way,
@@ -303,6 +320,8 @@ def show(console: Any, results: dict[str, Any]) -> list[tuple[str, float, str, s
                 str(w["false"]),
                 f"{w['precision']:.3f}",
                 f"{w['recall']:.3f}",
+                ", ".join(f"{k} {n}" for k, n in w["missed_by_kind"].items()),
+                ", ".join(f"{k} {n}" for k, n in w["false_tags_by_kind"].items()),
             )
             rows.append((f"{heat}: runs, {way}: precision", 100 * w["precision"], "%", ""))
             rows.append((f"{heat}: runs, {way}: recall", 100 * w["recall"], "%", ""))

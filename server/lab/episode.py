@@ -68,9 +68,10 @@ class Measures:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class EpisodeResult(Measures):
-    """What one run did, and the cells it tagged."""
+    """What one run did, the cells it tagged, and those of them the robot tagged itself."""
 
     tags: list[tuple[int, int]] = field(default_factory=list)
+    own_tags: list[tuple[int, int]] = field(default_factory=list)
 
 
 def run_episode(
@@ -179,4 +180,5 @@ def run_episode(
         robot_found=len(victims & set(own)),
         robot_false_tags=sum(1 for c in own if c not in victims),
         tags=tags,
+        own_tags=own,
     )

@@ -35,7 +35,7 @@ from server.deliberation.maxq.agent import MaxQAgent
 from server.deliberation.maxq.learner import DecaySchedule, MaxQTables
 from server.deliberation.training_rules import TrainingRules
 from server.lab.episode import EpisodeResult, run_episode
-from server.lab.operators import SceneJudge
+from server.lab.operators import OracleOperator, SceneJudge
 from sim.generator import generate_scene
 from sim.scene import Scene
 
@@ -315,7 +315,9 @@ def run_trial(
     refuse_early_exit: bool = True,
 ) -> EpisodeResult:
     """One training trial: semi-autonomous, unshielded, judged by the scene's truth
-    (``refuse_early_exit=False``: an evaluation run, where an exit ends it)."""
+    (``refuse_early_exit=False``: an evaluation run, where an exit ends it). Prompts are
+    answered by the ``OracleOperator``, named here so that the shipped tables reproduce
+    (they were trained so); ``evaluate`` uses the fallible ``ConsoleOperator``."""
     controller = Controller(
         scene.width,
         scene.height,
@@ -326,5 +328,11 @@ def run_trial(
         seed=seed,
     )
     return run_episode(
-        scene, start, controller, seed=seed, max_steps=config.max_steps, points=False
+        scene,
+        start,
+        controller,
+        seed=seed,
+        max_steps=config.max_steps,
+        points=False,
+        operator=OracleOperator(scene),
     )

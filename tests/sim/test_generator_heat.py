@@ -79,3 +79,17 @@ def test_generate_scenes_writes_mixed_files(tmp_path):
         scene = sim.load_scene(path)
         assert scene.thermal.sensor == "mlx90640"
         assert np.any(scene.grid == CellKind.HOT)
+
+
+def test_the_scene_generate_command_takes_the_heat_mix(tmp_path):
+    from typer.testing import CliRunner
+
+    from server.cli import app
+
+    result = CliRunner().invoke(
+        app, ["scene", "generate", "--out", str(tmp_path), "--count", "1", "--heat", "mixed"]
+    )
+    assert result.exit_code == 0, result.output
+    assert sim.load_scene(tmp_path / "scene-0.txt").thermal.sensor == "mlx90640"
+    bad = CliRunner().invoke(app, ["scene", "generate", "--out", str(tmp_path), "--heat", "x"])
+    assert bad.exit_code == 2 and "heat 'x' is out of range; allowed: plain or mixed" in bad.output
