@@ -224,6 +224,12 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=0, help="base seed of the runs")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     parser.add_argument("--json", metavar="PATH", help="write the results as JSON")
+    parser.add_argument(
+        "--operator",
+        choices=("console", "oracle"),
+        default="console",
+        help="who answers the prompts: console (sees only the console, errs) or oracle",
+    )
     args = parser.parse_args()
     if args.subject not in CONTROLLERS:
         raise SystemExit(f"--subject {args.subject!r}: not one of {CONTROLLERS}")
@@ -250,6 +256,7 @@ def main() -> int:
             repeats=args.repeats,
             max_steps=args.max_steps,
             seed=args.seed,
+            operator=args.operator,
         )
         if config.needs_policy:
             if policy is None:
