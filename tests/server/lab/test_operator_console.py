@@ -278,3 +278,18 @@ def test_the_evaluate_command_takes_the_operator_by_name(tmp_path):
     assert json.loads(out.read_text())["summary"]["config"]["operator"] == "oracle"
     code, _, stderr = invoke(*args, "--operator", "human")
     assert code == 2 and "--operator 'human': give one of console, oracle" in stderr
+
+
+def test_the_robots_mind_never_calls_the_operators_judgement():
+    """``operator_model`` sits in ``server.deliberation`` only so that the study and the lab
+    share it; no decision of the robot imports it."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[3] / "server" / "deliberation"
+    for path in sorted(root.rglob("*.py")):
+        if path.name == "operator_model.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom):
+                assert node.module != "server.deliberation.operator_model", path
