@@ -2,7 +2,7 @@
 
 Every trial is a new random layout (``sim.generator.generate_scene``), seeded from the run's
 seed and the trial number, so a run is reproducible and the two learners see the same
-scenes. HC requests are answered by a ``SimulatedOperator``; tags and exits are judged by the
+scenes. HC requests are answered by the ``OracleOperator``; tags and exits are judged by the
 truth of the scene (``SceneJudge``). Moves are not shielded: collisions must teach. Pure
 compute — the command writes the files.
 

@@ -85,8 +85,9 @@ def test_the_console_loads_with_every_panel(page: Page, served: Served) -> None:
     expect(page.get_by_text("Mode: teleop")).to_be_visible()
     expect(page.get_by_text("Bridge: sim · link connected")).to_be_visible()
     expect(page.get_by_text("Coverage:")).to_be_visible()
-    for name in ("E-STOP", "Take control", "Reset e-stop", "▲ Fwd", "■ Stop (Space)"):
+    for name in ("E-STOP", "Take control", "Reset e-stop", "■ Stop (Space)"):
         expect(button(page, name)).to_be_enabled()
+    expect(button(page, "▲ Fwd")).to_be_disabled()  # on only while this tab drives
     for slider in ("w_l (terrain)", "w_p (neighbours)", "w_q (travel)"):
         expect(page.get_by_text(slider)).to_be_visible()
     assert page.locator("canvas").count() >= 1
@@ -104,7 +105,7 @@ def test_take_control_then_keys_move_the_robot_and_estop_stops_it(
     # wait as long as for the page itself (the server's answer is checked just below).
     expect(button(page, "Release control")).to_be_visible(timeout=LOAD_MS)
     expect(page.get_by_text("— you")).to_be_visible(timeout=LOAD_MS)
-    assert served.status()["holder"].startswith("viser#")
+    assert served.status()["holder"] == "Operator"
 
     press(page, "d")  # turn right
     wait_for("the robot to turn", lambda: pose(served)[2] != start[2])
@@ -126,13 +127,13 @@ def test_take_control_then_keys_move_the_robot_and_estop_stops_it(
 
     button(page, "E-STOP").click()
     wait_for("the e-stop to latch", lambda: served.status()["estop"])
-    expect(page.get_by_text("LATCHED", exact=True)).to_be_visible()
+    expect(page.get_by_text("LATCHED", exact=True).first).to_be_visible()
     stopped = pose(served)
     for key in ("w", "w", "a"):
         press(page, key)
     # Every key is answered (refused) before the robot is looked at.
-    expect(page.get_by_text("Teleop forward refused")).to_have_count(2)
-    expect(page.get_by_text("Teleop rotate_left refused")).to_be_visible()
+    expect(page.get_by_text("Moving forward refused", exact=True)).to_have_count(2)
+    expect(page.get_by_text("Turning left refused", exact=True)).to_be_visible()
     assert pose(served) == stopped, "the robot moved with the e-stop latched"
     shot(page, "console-estop")
     assert moved != start

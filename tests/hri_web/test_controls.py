@@ -57,12 +57,14 @@ def test_a_direction_prompt_then_a_takeover_prompt(page: Page, in_process_factor
     wait_for("the take-over", lambda: len(console.controller.answers) == 2)
     assert console.controller.answers[1] == (4, PromptResponse.TAKE_CONTROL)
     holder = console.runtime.control.holder
-    assert holder is not None and holder.label.startswith("viser#")
+    assert holder is not None and holder.label == "Operator"
     assert console.runtime.operator_may_drive
     expect(button(page, "Release control")).to_be_visible()
 
-    press(page, "w")  # the operator drives; a step that succeeds hands the robot back
+    press(page, "w")  # the operator drives until they hand back
     wait_for("the operator's step", lambda: console.controller.operator_moves)
+    assert console.runtime.operator_may_drive
+    button(page, "Hand back to robot").click()
     wait_for("control back to the robot", lambda: not console.runtime.operator_may_drive)
     assert console.runtime.counts["answers"] == 2
     shot(page, "console-after-takeover")
@@ -130,7 +132,7 @@ def test_the_gamepads_a_tags_and_b_rejects_on_the_teleop_page(
     served = in_process_factory(console)
     page.add_init_script(FAKE_PAD)
     page.goto(served.page(f"/teleop?token={OPERATOR}"))
-    expect(page.locator("#prompt")).to_contain_text("Prompt 5: victim", timeout=15_000)
+    expect(page.locator("#prompt")).to_contain_text("Prompt 5: a possible victim", timeout=15_000)
     expect(page.locator("#pad")).to_contain_text("hold a bumper", timeout=5_000)
     shot(page, "teleop-victim-prompt")
 
@@ -140,7 +142,7 @@ def test_the_gamepads_a_tags_and_b_rejects_on_the_teleop_page(
     assert [t.cell for t in console.controller.tagged] == [(3, 1)]
     page.evaluate(f"window.__press({A}, false)")
 
-    expect(page.locator("#prompt")).to_contain_text("Prompt 6: victim")
+    expect(page.locator("#prompt")).to_contain_text("Prompt 6: a possible victim")
     page.evaluate(f"window.__press({B}, true)")
     wait_for("B to reject", lambda: len(console.controller.answers) == 2)
     assert console.controller.answers[1] == (6, PromptResponse.REJECT)
