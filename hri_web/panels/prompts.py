@@ -10,7 +10,8 @@ told again. Below the controls, a "Questions" folder says how many wait and hold
 setting (off by default: a tone when a question opens or is escalated).
 
 A victim prompt shows the thermal crop the robot judged by, ``p`` and the cell, with Tag and
-Reject; a direction prompt offers N/E/S/W; a stuck (takeover) prompt offers Take control.
+Reject; a direction prompt offers N/E/S/W; a stuck (takeover) prompt offers Take control
+(you drive).
 The oldest open question is shown; an answer is sent once (the buttons disable at the first
 click); it goes away for every viewer when the runtime says it closed, wherever answered.
 """
@@ -174,7 +175,8 @@ class PromptPanel:
                 for heading in ("N", "E", "S", "W"):
                     self._button(heading, heading, "blue", hint)
             else:
-                self._button("Take control", "take_control", "orange", hint)
+                # Not "Take control": that is the Control panel's (driving control alone).
+                self._button("Take control (you drive)", "take_control", "orange", hint)
                 self._button("Let the robot retry", "reject", "gray", hint)
             if prompt.kind is PromptKind.VICTIM and prompt.thermal_crop is not None:
                 # Below the answers: the buttons stay in view whatever the crop's size.

@@ -52,8 +52,8 @@ def test_a_direction_prompt_then_a_takeover_prompt(page: Page, in_process_factor
     expect(page.get_by_text("The robot is stuck: take control?")).to_be_visible()
     expect(page.get_by_text("Which way should the robot search?")).to_have_count(0)
     shot(page, "console-takeover-prompt")
-    # The prompt's Take control comes first (the prompt sits above the control panel).
-    button(page, "Take control").first.click()
+    # The prompt's answer, not the Control panel's Take control (driving control alone).
+    button(page, "Take control (you drive)").click()
     wait_for("the take-over", lambda: len(console.controller.answers) == 2)
     assert console.controller.answers[1] == (4, PromptResponse.TAKE_CONTROL)
     holder = console.runtime.control.holder

@@ -53,7 +53,7 @@ def test_a_takeover_is_kept_until_hand_back_and_a_second_tab_sees_who_drives(
     expect(banner(watcher)).to_contain_text("ROBOT DRIVING (semi_auto)")
 
     expect(page.get_by_text("The robot is stuck: take control?")).to_be_visible()
-    button(page, "Take control").first.click(timeout=SLOW_MS)  # the prompt's: above the panel
+    button(page, "Take control (you drive)").click(timeout=SLOW_MS)  # the prompt's answer
     expect(banner(page)).to_contain_text("YOU ARE DRIVING", timeout=SLOW_MS)
     expect(banner(watcher)).to_contain_text("OPERATOR IS DRIVING")
     expect(watcher.get_by_text("Control: Operator")).to_be_visible()
