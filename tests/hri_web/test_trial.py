@@ -23,7 +23,7 @@ from tests.hri_web.test_console import button, open_console
 from tests.server.console_helpers import make_console
 from tests.server.trial_helpers import spinning
 
-WHO_ENDED = re.compile(r"ended by the operator: viser#\d+ \(operator\)")
+WHO_ENDED = re.compile(r"ended by the operator: Operator\b")  # the client's human name
 
 
 def loop_turns(runtime: Runtime, turns: int) -> None:

@@ -86,6 +86,8 @@ def far_known_cell(runtime: Runtime, page: Page) -> tuple[int, int] | None:
         u, v = where_on_canvas(box, runtime.map_spec, (int(x), int(y)))
         if v < 0.4 and u < 0.75:
             continue
+        if not canvas_at(page, box["x"] + u * box["width"], box["y"] + v * box["height"]):
+            continue  # under the prompt window or a notification: a click would land there
         try:
             cost = plan_waypoint(grid, pose, (int(x), int(y))).cost
         except WaypointError:
@@ -95,11 +97,19 @@ def far_known_cell(runtime: Runtime, page: Page) -> tuple[int, int] | None:
     return None if best is None else best[1]
 
 
+def canvas_at(page: Page, x: float, y: float) -> bool:
+    """Whether a click at (``x``, ``y``) reaches the 3-D view's canvas (nothing over it)."""
+    return bool(
+        page.evaluate("([x, y]) => document.elementFromPoint(x, y)?.tagName === 'CANVAS'", [x, y])
+    )
+
+
 def canvas(page: Page) -> FloatRect:
-    """Where the tab's 3-D view is on the page."""
-    box = page.locator("canvas").first.bounding_box()
-    assert box is not None
-    return box
+    """Where the tab's 3-D view is on the page: the largest canvas (other panels may draw
+    on canvases of their own)."""
+    boxes = [b for c in page.locator("canvas").all() if (b := c.bounding_box()) is not None]
+    assert boxes, "no canvas on the page"
+    return max(boxes, key=lambda b: b["width"] * b["height"])
 
 
 def where_on_canvas(box: FloatRect, spec: MapSpec, cell: tuple[int, int]) -> tuple[float, float]:
@@ -167,7 +177,7 @@ def check_waypoint_clicks(page: Page, in_process_factory: Any) -> None:
         timeout=SLOW_MS
     )
     sent = [e.body for e in events if isinstance(e.body, WaypointSet)]
-    assert [(w.cell, w.by.startswith("viser#")) for w in sent] == [(goal, True)]
+    assert [(w.cell, w.by) for w in sent] == [(goal, "Operator")]  # the tab's human name
     shot(page, "map-waypoint")
 
     def reached() -> bool:
