@@ -216,7 +216,9 @@ def _wait_for_runs(out: Path, process: subprocess.Popen[str], count: int) -> Non
 
 
 def test_ctrl_c_leaves_a_valid_partial_json(tmp_path: Path):
-    path = write_sweep(tmp_path, seeds='"0-19"', repeats="4")  # 320 runs: far from done
+    # 6,400 runs: far from done when the first write of the file (at most 2 s in) is seen,
+    # however fast the machine (320 were all done by then on a quiet one).
+    path = write_sweep(tmp_path, seeds='"0-99"', repeats="16")
     out = tmp_path / "out.json"
     process = _start(path, out)
     _wait_for_runs(out, process, 1)
@@ -224,8 +226,8 @@ def test_ctrl_c_leaves_a_valid_partial_json(tmp_path: Path):
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr
     data = json.loads(out.read_text())
-    assert data["summary"]["partial"] is True and 1 <= len(data["runs"]) < 320
-    assert f"interrupted: {len(data['runs'])} of 320 runs are in" in stderr
+    assert data["summary"]["partial"] is True and 1 <= len(data["runs"]) < 6400
+    assert f"interrupted: {len(data['runs'])} of 6400 runs are in" in stderr
 
 
 def test_a_worker_killed_under_a_running_sweep_costs_a_rerun_not_a_run(tmp_path: Path):
