@@ -199,8 +199,17 @@ def _workers_of(parent: int) -> list[int]:
 
 
 def _start(path: Path, out: Path, *more: str) -> subprocess.Popen[str]:
+    """The sweep as a user starts it in a terminal: Ctrl-C (SIGINT) at its default, even when
+    these tests run in a background job, whose children inherit SIGINT ignored (and Python
+    then raises no KeyboardInterrupt)."""
     args = [*CLI, "sweep", str(path), "--json", str(out), *more]
-    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        args,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
 
 
 def _wait_for_runs(out: Path, process: subprocess.Popen[str], count: int) -> None:
