@@ -23,6 +23,7 @@ import numpy as np
 
 from server.lab.cluster_stats import ClusterTest, paired_clusters
 from server.lab.evaluation import HAND_RULES, RunRecord
+from server.lab.evaluation_stats import strict_json
 
 __all__ = ["ALPHA", "MAX_SCENE_COLUMNS", "Attribution", "AttributionRow", "attribute", "describe"]
 
@@ -102,7 +103,7 @@ class Attribution:
             data = asdict(row)
             data["complete"] = row.complete
             data["credited"] = row.credited
-            rows[row.controller] = _clean(data)
+            rows[row.controller] = strict_json(data)
         return {"best_rule": self.best_rule, "scenes": list(self.scenes), "controllers": rows}
 
     def markdown(self) -> str:
@@ -148,16 +149,6 @@ def describe(test: ClusterTest | None) -> str:
     se = "" if math.isnan(test.se) else f" ± {format(test.se, spec[1:])}"
     p = "n/a" if math.isnan(test.p) else f"{test.p:.2g}"
     return f"{format(test.mean_difference, spec)}{se} (p = {p}, n = {test.clusters})"
-
-
-def _clean(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    return value
 
 
 def _key(r: RunRecord) -> tuple[str, int, str, int, int]:

@@ -40,6 +40,7 @@ __all__ = [
     "anova_steps",
     "paired_tests",
     "spread",
+    "strict_json",
     "summarize",
     "summarize_case",
 ]
@@ -162,15 +163,15 @@ class Summary:
             scenes[s.scene] = {
                 "all": _case_dict(s.overall),
                 "cases": {c.case: _case_dict(c) for c in s.cases},
-                "anova": _clean(asdict(s.anova)),
-                "travel_tests": {t.other: _clean(asdict(t)) for t in s.tests},
+                "anova": strict_json(asdict(s.anova)),
+                "travel_tests": {t.other: strict_json(asdict(t)) for t in s.tests},
                 "notes": list(s.notes),
             }
         pooled = None
         if self.pooled is not None:
             pooled = {
-                "anova": _clean(asdict(self.pooled)),
-                "travel_tests": {t.other: _clean(asdict(t)) for t in self.pooled_tests},
+                "anova": strict_json(asdict(self.pooled)),
+                "travel_tests": {t.other: strict_json(asdict(t)) for t in self.pooled_tests},
             }
         return {"controller": self.controller, "scenes": scenes, "pooled": pooled}
 
@@ -178,16 +179,18 @@ class Summary:
 def _case_dict(case: CaseSummary) -> dict[str, Any]:
     data = asdict(case)
     data["fully_explored_share"] = case.fully_explored_share
-    return _clean(data)
+    return strict_json(data)
 
 
-def _clean(value: Any) -> Any:
+def strict_json(value: Any) -> Any:
+    """``value`` with every infinite or NaN float as ``None`` (strict JSON), in dicts, lists
+    and tuples too."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
+        return {k: strict_json(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
+        return [strict_json(v) for v in value]
     return value
 
 

@@ -13,7 +13,6 @@ same sweep (``identity``: the grid, the scenes, the policies' contents).
 from __future__ import annotations
 
 import json
-import math
 import os
 import time
 from collections.abc import Callable, Mapping
@@ -22,6 +21,7 @@ from typing import Any
 
 from server.lab.errors import LabError
 from server.lab.evaluation import RunRecord
+from server.lab.evaluation_stats import strict_json
 from server.lab.executor import Outcome
 from server.lab.sweep_run import RunKey, SweepPlan, SweepUnit, run_key, summarize_sweep
 
@@ -30,16 +30,6 @@ __all__ = ["ResumeError", "SweepOutput"]
 
 class ResumeError(LabError, ValueError):
     """The file given to ``--resume`` is not a partial result of this sweep."""
-
-
-def _clean(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    return value
 
 
 class SweepOutput:
@@ -82,7 +72,7 @@ class SweepOutput:
                 "give the --json file of an earlier run of this sweep, or another --json"
             ) from None
         theirs = {key: config.get(key) for key in self.identity}
-        ours = _clean(self.identity)
+        ours = strict_json(self.identity)
         if theirs != ours:
             differs = ", ".join(k for k in ours if theirs.get(k) != ours[k])
             raise ResumeError(
@@ -144,7 +134,7 @@ class SweepOutput:
         else:
             body = {**summary, "partial": False, "config": config}
         data = {"runs": self.ordered_runs(), "summary": body}
-        text = json.dumps(_clean(data), indent=1, allow_nan=False) + "\n"
+        text = json.dumps(strict_json(data), indent=1, allow_nan=False) + "\n"
         temporary = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
         temporary.write_text(text, encoding="utf-8")
         os.replace(temporary, self.path)
