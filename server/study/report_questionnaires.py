@@ -35,7 +35,7 @@ from scipy import stats as sps
 
 from server.study.results import StudyResults
 from server.study.stats import MeasureAnalysis, analyse, paired_data
-from server.study.tidy import Column
+from server.study.tidy import Column, cell, write_rows
 
 __all__ = [
     "HEADLINES",
@@ -268,6 +268,4 @@ def questionnaire_rows(results: StudyResults) -> list[list[Any]]:
 
 def write_questionnaires_csv(path: Path, results: StudyResults) -> Path:
     """Write ``questionnaires.csv`` (``questionnaire_rows``, cells as ``tidy`` writes them)."""
-    from server.study.tidy import cell, write_rows
-
     return write_rows(path, [[cell(v) for v in row] for row in questionnaire_rows(results)])
