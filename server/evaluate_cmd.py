@@ -4,6 +4,7 @@ bar, a table per scene and case, the paper's statistics and, with ``--json``, ev
     hri-console evaluate --scenes DIR_OR_FILES... --controller maxq|flat|frontier|...
         [--policy FILE] [--cases all|equal,travel,...] [--repeats 6] [--json out.json]
         [--max-steps 3000] [--seed 0] [--jobs 1] [--weights W_L,W_P,W_Q]
+        [--executor local|ray] [--ray-address auto|ray://HOST:10001]
         [--coefficients "l=4,3,2 p=5,4,3,2 q=5,4,3,2 d=3,6,12,24"] [--operator console|oracle]
 
 ``--controller`` takes one controller, several (comma-separated), or ``attribution``: the
@@ -166,7 +167,12 @@ def evaluate(
         typer.Option(help="Step limit of a run (default: 3000, or 4 per cell above 750 cells)."),
     ] = None,
     seed: Annotated[int, typer.Option(help="Base seed; each run's seed derives from it.")] = 0,
-    jobs: Annotated[int, typer.Option(help="Worker processes.")] = 1,
+    jobs: Annotated[
+        int | None,
+        typer.Option(
+            help="local: worker processes (1); ray: most runs at once (the cluster's CPUs)."
+        ),
+    ] = None,
     weights: Annotated[
         str | None,
         typer.Option(help="Add a case 'custom' with these weights: W_L,W_P,W_Q, e.g. 1,1,20."),
@@ -182,6 +188,16 @@ def evaluate(
             "or oracle (answers from the scene's truth; for comparison only)."
         ),
     ] = "console",
+    executor: Annotated[
+        str, typer.Option(help="local (this machine's processes) or ray (a Ray cluster).")
+    ] = "local",
+    ray_address: Annotated[
+        str | None,
+        typer.Option(
+            help="ray: auto (this machine's cluster) or ray://HOST:10001 (default: "
+            "a new Ray instance on this machine)."
+        ),
+    ] = None,
 ) -> None:
     """Run the paper's evaluation: every scene × start × weighting case × repeats."""
     from server.app import load_policy, load_scenes
@@ -189,6 +205,7 @@ def evaluate(
     from server.deliberation.policy import PolicyError
     from server.evaluate_report import print_attribution, print_outcome, print_summary
     from server.lab.attribution import attribute
+    from server.lab.errors import LabError
     from server.lab.evaluation import EvaluationConfig, plan_runs, select_cases
     from server.lab.evaluation import evaluate as run_protocol
     from server.lab.evaluation_stats import summarize
@@ -209,8 +226,9 @@ def evaluate(
             raise InputError(f"--repeats {repeats}: must be at least 1")
         if max_steps is not None and max_steps < 1:
             raise InputError(f"--max-steps {max_steps}: must be at least 1")
-        if jobs < 1:
+        if jobs is not None and jobs < 1:
             raise InputError(f"--jobs {jobs}: must be at least 1")
+        runner = _runner(executor, jobs, ray_address)
         custom = None if weights is None else parse_weights(weights)
         try:
             chosen = select_cases(cases, custom=custom)
@@ -248,13 +266,17 @@ def evaluate(
     except (InputError, SceneFormatError, PolicyError) as exc:
         raise fail(exc) from None
 
+    workers = jobs or 1
+    where = f" on {workers} processes" if workers > 1 else ""
+    if runner is not None and runner.name != "local":
+        where = f" on {runner.describe()}"
     scene_list = [s for s, _ in loaded]
     specs = plan_runs(scene_list, next(iter(configs.values())))
     out.print(
         f"Evaluating [bold]{', '.join(names)}[/] on {len(loaded)} scene(s), "
         f"{len(chosen)} case(s) × {repeats} repeat(s): {len(specs)} runs"
         + (" each, the same runs for every controller" if len(names) > 1 else "")
-        + (f" on {jobs} processes" if jobs > 1 else ""),
+        + where,
         highlight=False,
     )
     records: dict[str, list[RunRecord]] = {}
@@ -277,9 +299,18 @@ def evaluate(
             )
 
         for name, config in configs.items():
-            records[name] = run_protocol(
-                scene_list, config, policy=learned, jobs=jobs, progress=advance
-            )
+            try:
+                records[name] = run_protocol(
+                    scene_list,
+                    config,
+                    policy=learned,
+                    jobs=workers,
+                    progress=advance,
+                    executor=runner,
+                )
+            except LabError as exc:
+                err.print(f"[bold red]error:[/] {exc}", highlight=False)
+                raise typer.Exit(1) from None
     summaries = {name: summarize(runs) for name, runs in records.items()}
     data: dict[str, Any]
     if len(names) == 1:
@@ -311,6 +342,20 @@ def evaluate(
             raise fail(f"--json {json_path}: cannot write the results ({exc.strerror})") from None
         count = sum(len(v) for v in records.values())
         out.print(f"Wrote {count} runs and the summary to {json_path}", highlight=False)
+
+
+def _runner(name: str, jobs: int | None, address: str | None) -> Any:
+    """``--executor``: ``None`` for local processes (the evaluation starts them itself), else
+    the executor; an ``InputError`` names a bad choice."""
+    from server.lab.executor import make_executor
+
+    try:
+        if name == "local":
+            make_executor("local", workers=jobs, address=address)  # refuses --ray-address
+            return None
+        return make_executor(name, workers=jobs, address=address)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
 
 
 def parse_controllers(text: str) -> list[str]:

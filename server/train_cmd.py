@@ -9,13 +9,11 @@ the greedy evaluation curve (the frozen policy on held-out scenes at checkpoints
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import queue as queues
-from collections.abc import Iterable
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, fields
+import threading
+from collections.abc import Callable
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Annotated, Any, NoReturn
@@ -23,134 +21,27 @@ from typing import Annotated, Any, NoReturn
 import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
 from server.deliberation.policy import Policy
-from server.lab.convergence import convergence_trial, moving_average, settled_trial
+from server.lab.errors import LabError
+from server.lab.executor import Executor, Outcome, make_executor
 from server.lab.seeds import parse_seeds
+from server.lab.sweep_train import TrainUnit, train_units
 from server.lab.training import (
-    EvaluationRecord,
     TrainingConfig,
     TrainingRun,
-    TrialRecord,
     train,
 )
 from server.policy_files import write_policy
-from server.train_report import print_over_seeds
+from server.train_curves import write_curves_csv, write_curves_png, write_eval_csv
+from server.train_report import figures_of, print_one, print_over_seeds
 
-__all__ = ["train_command", "write_curves_png", "write_eval_csv"]
+__all__ = ["train_command"]
 
 out = Console(soft_wrap=True)
 err = Console(stderr=True, soft_wrap=True)
 
-WINDOW = 20
-"""Trials in the moving average of the plotted curves."""
 _DEFAULTS = TrainingConfig()
-CONVERGENCE_WINDOW = 10
-"""Trials in the moving average the convergence trial is read from: short, so that it
-tells when a learner got there rather than how long the average takes to catch up."""
-
-
-def _train_worker(args: tuple[tuple[int, str], TrainingConfig, Any]) -> TrainingRun:
-    key, config, queue = args
-
-    def progress(record: TrialRecord) -> None:
-        if queue is not None:
-            queue.put(key)
-
-    return train(key[1], config, progress=progress)  # type: ignore[arg-type]
-
-
-def _write_rows(path: Path, record_type: type, records: Iterable[Any]) -> None:
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=[field.name for field in fields(record_type)])
-        writer.writeheader()
-        for record in records:
-            writer.writerow(asdict(record))
-
-
-def write_curves_csv(path: Path, runs: list[TrainingRun]) -> None:
-    """One row per learner and trial."""
-    _write_rows(path, TrialRecord, (record for run in runs for record in run.records))
-
-
-def write_eval_csv(path: Path, runs: list[TrainingRun]) -> None:
-    """One row per learner and evaluation checkpoint."""
-    _write_rows(path, EvaluationRecord, (record for run in runs for record in run.evaluations))
-
-
-def write_curves_png(path: Path, runs: list[TrainingRun], *, window: int = WINDOW) -> None:
-    """Left: reward per training trial (moving average) of each learner, like the paper's
-    Fig. 7a. Right (when the run evaluated): the greedy policy's mean reward on the held-out
-    scenes against the trials trained (log scale past 10, where the checkpoints thin out)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    evaluated = any(run.evaluations for run in runs)
-    fig, axes = plt.subplots(
-        1, 2 if evaluated else 1, figsize=(13.5 if evaluated else 7.5, 4.4), dpi=120, squeeze=False
-    )
-    ax = axes[0][0]
-    colours = {"maxq": "#1f77b4", "flat": "#d62728"}
-    labels = {"maxq": "MAXQ", "flat": "flat Q-learning"}
-    for run in runs:
-        rewards = [r.reward for r in run.records]
-        trials = range(1, len(rewards) + 1)
-        ax.plot(trials, rewards, color=colours[run.learner], alpha=0.15, linewidth=0.6)
-        ax.plot(
-            trials,
-            moving_average(rewards, window),
-            color=colours[run.learner],
-            linewidth=1.8,
-            label=f"{labels[run.learner]} ({run.stored_values:,} values)",
-        )
-        conv = convergence_trial(rewards, window=CONVERGENCE_WINDOW)
-        if conv < len(rewards):
-            ax.axvline(conv + 1, color=colours[run.learner], linestyle=":", linewidth=1)
-    ax.set_xlabel("trial (a new random scene each)")
-    ax.set_ylabel("total reward per trial")
-    ax.set_title(
-        f"Training (epsilon-greedy; moving average over {window} trials; dotted: 95 % reached)",
-        fontsize=10,
-    )
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right")
-    if evaluated:
-        ev = axes[0][1]
-        last = max(len(run.records) for run in runs)
-        scenes = 0
-        for run in runs:
-            if not run.evaluations:
-                continue
-            scenes = run.evaluations[0].scenes
-            xs = [e.trial for e in run.evaluations]
-            ev.plot(
-                xs,
-                [e.reward for e in run.evaluations],
-                color=colours[run.learner],
-                linewidth=1.6,
-                marker="o",
-                markersize=2.5,
-                label=labels[run.learner],
-            )
-            settling = settled_trial(run.evaluations, len(run.records))
-            ev.axhline(settling.threshold, color=colours[run.learner], linestyle="--", lw=0.7)
-            if settling.settled is not None:
-                ev.axvline(settling.settled, color=colours[run.learner], linestyle=":", lw=1)
-        ev.set_xscale("symlog", linthresh=10, linscale=1.0)
-        ev.set_xlim(0, last * 1.05)
-        ev.set_xlabel("trials trained (linear to 10, log beyond)")
-        ev.set_ylabel(f"greedy reward, mean of {scenes} held-out scenes")
-        ev.set_title(
-            "Greedy evaluation (dashed: 95 % of final; dotted: reached and stays)", fontsize=10
-        )
-        ev.grid(alpha=0.3)
-        ev.legend(loc="lower right")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
 
 
 def train_command(
@@ -173,7 +64,23 @@ def train_command(
     ] = "maxq,flat",
     size: Annotated[int, typer.Option(help="Side of the training scenes, cells (8..60).")] = 20,
     max_steps: Annotated[int, typer.Option(help="Step limit of one trial.")] = 1500,
-    jobs: Annotated[int, typer.Option(help="Learners trained in parallel processes.")] = 2,
+    jobs: Annotated[
+        int | None,
+        typer.Option(
+            help="local: learner × seed units trained in parallel processes (2); "
+            "ray: most units at once (default: the cluster's CPUs)."
+        ),
+    ] = None,
+    executor: Annotated[
+        str, typer.Option(help="local (this machine's processes) or ray (a Ray cluster).")
+    ] = "local",
+    ray_address: Annotated[
+        str | None,
+        typer.Option(
+            help="ray: auto (this machine's cluster) or ray://HOST:10001 (default: "
+            "a new Ray instance on this machine)."
+        ),
+    ] = None,
     eval_scenes: Annotated[
         int, typer.Option(help="Held-out scenes of the greedy evaluation (0: none).")
     ] = _DEFAULTS.eval_scenes,
@@ -214,10 +121,18 @@ def train_command(
     if out_path.parent and not out_path.parent.exists():
         _refuse(f"--out {out_path}: directory {out_path.parent} is missing")
 
-    trained = _train_all(names, configs, jobs)
+    if jobs is not None and jobs < 1:
+        _refuse(f"--jobs {jobs}: must be at least 1")
+    try:
+        chosen = _executor(executor, jobs, ray_address, units=len(names) * len(seed_list))
+    except ValueError as error:
+        _refuse(str(error))
+
     summary: dict[str, Any] = {"seeds": seed_list, "by_seed": {}}
-    for s in seed_list:
-        runs = [trained[(s, n)] for n in names]
+    done: dict[int, dict[str, Any]] = {}
+
+    def seed_done(s: int, runs: list[TrainingRun]) -> None:
+        """A seed's learners all trained: its files now, so an interrupted run keeps it."""
         path = out_path if seeds is None else _seed_path(out_path, s)
         meta = {
             "trials": trials,
@@ -230,11 +145,28 @@ def train_command(
             "steps_done": {r.learner: r.steps_done for r in runs},
             "stored_values": {r.learner: r.stored_values for r in runs},
         }
-        figures = _write_seed(path, runs, meta)
+        done[s] = {
+            "path": path,
+            "runs": runs,
+            "meta": meta,
+            "figures": _write_seed(path, runs, meta),
+        }
+
+    try:
+        _train_all(names, configs, chosen, seed_done)
+    except LabError as error:
+        err.print(f"[bold red]error:[/] {error}", highlight=False)
+        if done:
+            kept = ", ".join(str(entry["path"]) for entry in done.values())
+            err.print(f"kept the seeds that finished: {kept}", highlight=False)
+        raise typer.Exit(1) from None
+    for s in seed_list:
+        entry = done[s]
+        path, runs, meta, figures = entry["path"], entry["runs"], entry["meta"], entry["figures"]
         summary["by_seed"][str(s)] = {"meta": meta, "learners": figures}
         if seeds is None:
             summary = {"meta": meta, "learners": figures}
-            _print_one(runs, figures, meta)
+            print_one(out, runs, figures, meta)
         stem = path.with_suffix("")
         evals = f", {stem}-eval.csv" if eval_scenes else ""
         out.print(
@@ -257,12 +189,27 @@ def _seed_path(out_path: Path, seed: int) -> Path:
     return out_path.with_name(f"{out_path.stem}-seed{seed}{out_path.suffix or '.npz'}")
 
 
+def _executor(name: str, jobs: int | None, address: str | None, *, units: int) -> Executor | None:
+    """Where the units run: ``None`` for this process (local with one job, or one unit),
+    else the executor (``ValueError`` names a bad choice)."""
+    if name == "local":
+        workers = 2 if jobs is None else jobs
+        if address is None and (workers <= 1 or units == 1):
+            return None
+        return make_executor("local", workers=min(workers, units), address=address)
+    return make_executor(name, workers=jobs, address=address)
+
+
 def _train_all(
-    names: list[str], configs: dict[int, TrainingConfig], jobs: int
-) -> dict[tuple[int, str], TrainingRun]:
-    """Every learner on every seed, in ``jobs`` processes when there is more than one."""
+    names: list[str],
+    configs: dict[int, TrainingConfig],
+    executor: Executor | None,
+    seed_done: Callable[[int, list[TrainingRun]], None],
+) -> None:
+    """Every learner on every seed, here or on ``executor``; ``seed_done`` hears each seed
+    whose learners all finished, as it finishes. A ``LabError`` when some unit failed."""
     work = [(s, n) for s in configs for n in names]
-    trials = next(iter(configs.values())).trials
+    base = next(iter(configs.values()))
     columns = (
         TextColumn("{task.description}"),
         BarColumn(),
@@ -271,33 +218,67 @@ def _train_all(
     )
     label = {key: f"training {key[1]}" + (f" seed {key[0]}" if len(configs) > 1 else "")
              for key in work}  # fmt: skip
+    runs: dict[tuple[int, str], TrainingRun] = {}
+
+    def finished(key: tuple[int, str], run: TrainingRun) -> None:
+        runs[key] = run
+        if all((key[0], n) in runs for n in names):
+            seed_done(key[0], [runs[(key[0], n)] for n in names])
+
     with Progress(*columns, console=err) as progress:
-        bars = {key: progress.add_task(label[key], total=trials) for key in work}
-        if jobs <= 1 or len(work) == 1:
-            return {
-                key: train(
+        bars = {key: progress.add_task(label[key], total=base.trials) for key in work}
+        if executor is None:
+            for key in work:
+                bar = bars[key]
+                run = train(
                     key[1],  # type: ignore[arg-type]
                     configs[key[0]],
-                    progress=lambda r, key=key: progress.advance(bars[key]),  # type: ignore[misc]
+                    progress=lambda _record, bar=bar: progress.advance(bar),  # type: ignore[misc]
                 )
-                for key in work
-            }
-        ctx = get_context("spawn")
-        with ctx.Manager() as manager:
+                finished(key, run)
+            return
+
+        def heard(outcome: Outcome[TrainUnit, TrainingRun]) -> None:
+            key = (outcome.unit.seed, outcome.unit.learner)
+            progress.update(bars[key], completed=base.trials)
+            if outcome.result is not None:
+                finished(key, outcome.result)
+
+        seeds = list(configs)
+        if executor.name != "local":
+            train_units(executor, names, seeds, base, on_outcome=heard)  # type: ignore[arg-type]
+            return
+        with get_context("spawn").Manager() as manager:
             queue = manager.Queue()
-            with ProcessPoolExecutor(max_workers=min(jobs, len(work)), mp_context=ctx) as ex:
-                futures = {
-                    key: ex.submit(_train_worker, (key, configs[key[0]], queue)) for key in work
-                }
-                while not all(f.done() for f in futures.values()):
-                    try:
-                        key = queue.get(timeout=0.2)
-                    except queues.Empty:
-                        continue
-                    progress.advance(bars[key])
-                while not queue.empty():
-                    progress.advance(bars[queue.get()])
-                return {key: futures[key].result() for key in work}
+            stop = threading.Event()
+            drain = threading.Thread(target=_drain, args=(queue, progress, bars, stop))
+            drain.start()
+            try:
+                train_units(
+                    executor,
+                    names,  # type: ignore[arg-type]
+                    seeds,
+                    base,
+                    on_outcome=heard,
+                    trials_heard=queue,
+                )
+            finally:
+                stop.set()
+                drain.join()
+
+
+def _drain(queue: Any, progress: Progress, bars: dict[Any, Any], stop: threading.Event) -> None:
+    """Advance the bars by the trials the local workers report, until ``stop``."""
+    while not stop.is_set():
+        try:
+            key = queue.get(timeout=0.2)
+        except queues.Empty:
+            continue
+        except (EOFError, OSError):
+            return  # the manager went away
+        task = bars[tuple(key)]
+        if not progress.tasks[task].finished:
+            progress.advance(task)
 
 
 def _write_seed(path: Path, runs: list[TrainingRun], meta: dict[str, Any]) -> dict[str, Any]:
@@ -308,87 +289,4 @@ def _write_seed(path: Path, runs: list[TrainingRun], meta: dict[str, Any]) -> di
     if meta["eval_scenes"]:
         write_eval_csv(Path(f"{stem}-eval.csv"), runs)
     write_curves_png(Path(f"{stem}-curves.png"), runs)
-    return {run.learner: _figures(run) for run in runs}
-
-
-def _figures(run: TrainingRun) -> dict[str, Any]:
-    """A learner's stored values, training convergence and final figures, and the greedy
-    evaluation's settling (when it evaluated)."""
-    rewards = [r.reward for r in run.records]
-    conv = convergence_trial(rewards, window=CONVERGENCE_WINDOW)
-    tail = run.records[-max(1, len(run.records) // 10) :]
-    figures: dict[str, Any] = {
-        "stored_values": run.stored_values,
-        "convergence_trial": conv + 1 if conv < len(rewards) else None,
-        "final_reward": sum(r.reward for r in tail) / len(tail),
-        "final_steps": sum(r.steps for r in tail) / len(tail),
-        "final_fully_explored": sum(r.fully_explored for r in tail) / len(tail),
-    }
-    if run.evaluations:
-        settling = settled_trial(run.evaluations, len(run.records))
-        figures["evaluation"] = {**asdict(settling), "last": asdict(run.evaluations[-1])}
-    return figures
-
-
-def _print_one(runs: list[TrainingRun], figures: dict[str, Any], meta: dict[str, Any]) -> None:
-    """One seed's tables: training, and the greedy evaluation."""
-    trials, size, seed = meta["trials"], meta["scene_size"], meta["seed"]
-    eval_scenes, eval_dense = meta["eval_scenes"], meta["eval_dense"]
-    table = Table(title=f"Training, {trials} trials on {size}×{size} scenes (seed {seed})")
-    for col in (
-        "learner",
-        "stored values",
-        "training: 95 % at trial",
-        "final reward",
-        "final steps",
-        "fully explored (last 10 %)",
-    ):
-        table.add_column(col, justify="right")
-    greedy_table = Table(
-        title=f"Greedy evaluation on {eval_scenes} held-out scenes, checkpoints after trials "
-        f"0–{min(eval_dense, trials)}, then every {meta['eval_every']}"
-    )
-    for col in (
-        "learner",
-        "95 % reached and stays, after trials",
-        "first reached",
-        "final reward",
-        "95 % threshold",
-        "last: fully explored",
-        "last: steps",
-    ):
-        greedy_table.add_column(col, justify="right")
-    for run in runs:
-        f = figures[run.learner]
-        conv = f["convergence_trial"]
-        if "evaluation" in f:
-            ev, last = f["evaluation"], f["evaluation"]["last"]
-            greedy_table.add_row(
-                run.learner,
-                _bracket(ev["settled"], ev["before"]),
-                "never" if ev["reached"] is None else str(ev["reached"]),
-                f"{ev['final']:.0f}",
-                f"{ev['threshold']:.0f}",
-                f"{last['fully_explored']} of {last['scenes']}",
-                f"{last['steps']:.0f}",
-            )
-        table.add_row(
-            run.learner,
-            f"{run.stored_values:,}",
-            "never" if conv is None else str(conv),
-            f"{f['final_reward']:.0f}",
-            f"{f['final_steps']:.0f}",
-            f"{f['final_fully_explored']:.0%}",
-        )
-    out.print(table)
-    if eval_scenes:
-        out.print(greedy_table)
-
-
-def _bracket(settled: int | None, before: int | None) -> str:
-    """A settling trial and, where the checkpoints are sparse, the one before it."""
-    if settled is None:
-        return "never"
-    if before is None or before == settled - 1:
-        return str(settled)
-    return f"{settled} (not yet at {before})"
+    return {run.learner: figures_of(run) for run in runs}

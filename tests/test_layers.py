@@ -15,10 +15,17 @@ THIRD_PARTY = {"sim": {"numpy", "gymnasium"}}
 
 
 def layer_of(module: str) -> str | None:
-    for layer in reversed(LAYERS):
-        if module == layer or module.startswith(layer + "."):
-            return layer
-    return None
+    """The layer ``module`` belongs to: the longest layer name it starts with (so
+    ``server.lab.x`` is the lab's, not ``server``'s)."""
+    matches = [layer for layer in LAYERS if module == layer or module.startswith(layer + ".")]
+    return max(matches, key=len, default=None)
+
+
+def test_layer_of_picks_the_innermost_layer():
+    assert layer_of("server.lab.training") == "server.lab"
+    assert layer_of("server.deliberation.controller") == "server.deliberation"
+    assert layer_of("server.runtime") == "server"
+    assert layer_of("serverless") is None
 
 
 def imports(path: Path) -> set[str]:
@@ -77,8 +84,17 @@ def test_the_deliberation_package_opens_nothing_and_reads_no_clock():
 
 def test_the_lab_is_not_used_by_the_console():
     """Episodes, training and evaluation are offline: the runtime, the API and the viser
-    console never import them (only the train and evaluate commands do)."""
-    commands = {"server.cli", "server.train_cmd", "server.evaluate_cmd"}
+    console never import them (only the train, evaluate and sweep commands and what they
+    print and write do)."""
+    commands = {
+        "server.cli",
+        "server.train_cmd",
+        "server.train_report",
+        "server.train_curves",
+        "server.evaluate_cmd",
+        "server.evaluate_report",
+        "server.sweep_cmd",
+    }
     for package in ("server", "hri_web"):
         for path in sorted((ROOT / package).rglob("*.py")):
             module = ".".join(path.relative_to(ROOT).with_suffix("").parts)

@@ -16,7 +16,7 @@ from server.lab.errors import LabError
 from server.lab.executor import Executor, Outcome
 from server.lab.training import Learner, TrainingConfig, TrainingRun, train
 
-__all__ = ["TrainUnit", "TrainingFailedError", "train_units", "work_train"]
+__all__ = ["TrainBatch", "TrainUnit", "TrainingFailedError", "train_units", "work_train"]
 
 
 class TrainingFailedError(LabError):
@@ -31,9 +31,22 @@ class TrainUnit:
     seed: int
 
 
-def work_train(config: TrainingConfig, unit: TrainUnit) -> TrainingRun:
-    """One unit in a worker: ``config`` with the unit's seed."""
-    return train(unit.learner, replace(config, seed=unit.seed))
+@dataclass(frozen=True, slots=True)
+class TrainBatch:
+    """What every worker gets once: the training settings (each unit puts in its seed) and,
+    on this machine's processes, a queue (a ``multiprocessing`` manager's) that hears
+    ``(seed, learner)`` after every trial, for the progress bars. Ray's workers get none."""
+
+    config: TrainingConfig
+    trials_heard: Any = None
+
+
+def work_train(batch: TrainBatch, unit: TrainUnit) -> TrainingRun:
+    """One unit in a worker: the batch's config with the unit's seed."""
+    queue = batch.trials_heard
+    key = (unit.seed, unit.learner)
+    progress = None if queue is None else (lambda _record: queue.put(key))
+    return train(unit.learner, replace(batch.config, seed=unit.seed), progress=progress)
 
 
 def train_units(
@@ -43,12 +56,15 @@ def train_units(
     config: TrainingConfig,
     *,
     on_outcome: Callable[[Outcome[TrainUnit, TrainingRun]], None] | None = None,
+    trials_heard: Any = None,
 ) -> dict[tuple[int, str], TrainingRun]:
     """Every learner on every seed; the runs by (seed, learner). ``TrainingFailedError`` after
-    the others finished, when some seed failed (its worker died twice, or it raised)."""
+    the others finished, when some seed failed (its worker died twice, or it raised).
+    ``trials_heard``: a queue that hears ``(seed, learner)`` after each trial (``TrainBatch``)."""
     units = [TrainUnit(learner, seed) for seed in seeds for learner in learners]
     heard: Callable[[Outcome[Any, Any]], None] | None = on_outcome
-    outcomes = executor.run(work_train, units, context=config, on_outcome=heard)
+    batch = TrainBatch(config, trials_heard)
+    outcomes = executor.run(work_train, units, context=batch, on_outcome=heard)
     failed = [o for o in outcomes if not o.ok]
     if failed:
         raise TrainingFailedError(

@@ -296,3 +296,15 @@ def test_the_console_has_the_evaluate_command():
     result = CliRunner().invoke(app, ["evaluate", "--help"], terminal_width=200)
     assert result.exit_code == 0
     assert "--controller" in result.stdout and "--repeats" in result.stdout
+
+
+def test_evaluate_refuses_a_bad_executor_before_any_run(tmp_path: Path):
+    (tmp_path / "tiny.txt").write_text(TINY, encoding="utf-8")
+    base = ["--scenes", str(tmp_path / "tiny.txt"), "--controller", "frontier"]
+    for extra, message in [
+        (["--executor", "slurm"], "--executor 'slurm': expected one of local, ray"),
+        (["--ray-address", "auto"], "--ray-address is for --executor ray"),
+    ]:
+        code, stdout, stderr = invoke(*base, *extra)
+        assert code == 2 and message in stderr, stderr
+        assert "Evaluating" not in stdout

@@ -21,7 +21,9 @@ from server.lab.executor import ExecutorError, LocalExecutor
 from server.lab.executor_ray import RayExecutor
 from server.lab.sweep_train import train_units
 from server.lab.training import TrainingConfig
+from server.policy_files import read_policy
 from tests.server.lab import _executor_work as w
+from tests.server.lab.test_evaluation import TINY
 from tests.server.lab.test_sweep import write_sweep
 
 
@@ -78,24 +80,42 @@ def test_a_sweep_gives_the_same_runs_on_both_executors_bit_for_bit(tmp_path: Pat
     assert "local Ray instance (2 CPUs)" in on_ray["summary"]["config"]["executor"]
 
 
-def test_training_seeds_give_the_same_tables_on_both_executors():
+def test_evaluate_gives_the_same_runs_on_ray_as_in_this_process(tmp_path: Path):
+    (tmp_path / "tiny.txt").write_text(TINY, encoding="utf-8")
+    common = ["evaluate", "--scenes", str(tmp_path / "tiny.txt"), "--controller", "maxq"]
+    common += ["--cases", "equal,travel", "--repeats", "1", "--max-steps", "300"]
+    runs = {}
+    for executor in ("local", "ray"):
+        out = tmp_path / f"{executor}.json"
+        args = [*common, "--executor", executor, "--json", str(out)]
+        result = CliRunner().invoke(app, args, terminal_width=200)
+        assert result.exit_code == 0, result.output
+        runs[executor] = json.loads(out.read_text())["runs"]
+    assert "on a local Ray instance (2 CPUs)" in result.output
+    assert len(runs["local"]) == 4 and runs["local"] == runs["ray"]
+
+
+def test_training_seeds_give_the_same_tables_on_both_executors(tmp_path: Path):
+    """``train --executor local|ray``: a unit is one learner on one seed; each seed's policy
+    file is the same on both executors, bit for bit in its tables."""
+    tiny = ["--trials", "2", "--size", "8", "--max-steps", "100", "--eval-scenes", "0"]
+    for executor in ("local", "ray"):
+        args = ["train", *tiny, "--learners", "maxq", "--seeds", "0-1", "--jobs", "2"]
+        args += ["--executor", executor, "--out", str(tmp_path / f"{executor}.npz")]
+        result = CliRunner().invoke(app, args, terminal_width=200)
+        assert result.exit_code == 0, result.output
+    for seed in (0, 1):
+        local, on_ray = (
+            read_policy(tmp_path / f"{executor}-seed{seed}.npz") for executor in ("local", "ray")
+        )
+        assert Policy(local.tables).to_bytes() == Policy(on_ray.tables).to_bytes()
+        assert local.meta["steps_done"] == on_ray.meta["steps_done"]
+    first, second = (read_policy(tmp_path / f"ray-seed{seed}.npz") for seed in (0, 1))
+    assert Policy(first.tables).to_bytes() != Policy(second.tables).to_bytes()  # the unit's seed
     config = TrainingConfig(trials=2, width=8, height=8, max_steps=100, eval_scenes=0)
     seen: list[tuple[int, str]] = []
-    local = train_units(LocalExecutor(2), ["maxq"], [0, 1], config)
-    on_ray = train_units(
-        RayExecutor(),
-        ["maxq"],
-        [0, 1],
-        config,
-        on_outcome=lambda o: seen.append((o.unit.seed, o.unit.learner)),
-    )
-    assert sorted(seen) == [(0, "maxq"), (1, "maxq")]
-    for key in [(0, "maxq"), (1, "maxq")]:
-        assert local[key].records == on_ray[key].records
-        assert local[key].steps_done == on_ray[key].steps_done
-        mine, theirs = (Policy({"maxq": r[key].tables}).to_bytes() for r in (local, on_ray))
-        assert mine == theirs
-    assert local[(0, "maxq")].records != local[(1, "maxq")].records  # the seed is the unit's
+    train_units(RayExecutor(), ["maxq"], [0], config, on_outcome=lambda o: seen.append(o.unit.seed))
+    assert seen == [0]
 
 
 def test_a_cluster_whose_nodes_run_other_versions_is_refused(monkeypatch: pytest.MonkeyPatch):

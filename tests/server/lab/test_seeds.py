@@ -12,6 +12,7 @@ import pytest
 from typer.testing import CliRunner
 
 from server.cli import app
+from server.deliberation.policy import Policy
 from server.lab.seeds import over_seeds, parse_seeds
 from server.policy_files import read_policy
 
@@ -92,3 +93,41 @@ def test_seed_and_seeds_together_are_refused(tmp_path: Path):
     assert result.exit_code == 2 and "not both" in result.output
     result = CliRunner().invoke(app, ["train", "--seeds", "3-1", "--out", str(tmp_path / "p")])
     assert result.exit_code == 2 and "runs backwards" in result.output
+
+
+def test_train_on_local_worker_processes_gives_the_in_process_tables(tmp_path: Path):
+    """``--executor local --jobs 2``: the learners train in worker processes, each seed's
+    file written as it finishes, with the tables of the same training in this process."""
+    for jobs in ("1", "2"):
+        args = ["train", *TINY_TRAINING, "--seeds", "0-1", "--jobs", jobs, "--executor", "local"]
+        result = CliRunner().invoke(
+            app, [*args, "--out", str(tmp_path / f"j{jobs}.npz")], terminal_width=200
+        )
+        assert result.exit_code == 0, result.output
+    for seed in (0, 1):
+        here, there = (read_policy(tmp_path / f"j{j}-seed{seed}.npz") for j in ("1", "2"))
+        assert set(here.tables) == {"maxq", "flat"}
+        for learner in ("maxq", "flat"):
+            assert Policy({learner: here.tables[learner]}).to_bytes() == (
+                Policy({learner: there.tables[learner]}).to_bytes()
+            )
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--executor", "local", "--ray-address", "auto"], "--ray-address is for --executor ray"),
+        (["--executor", "slurm"], "--executor 'slurm': expected one of local, ray"),
+        (["--jobs", "0"], "--jobs 0: must be at least 1"),
+    ],
+    ids=["ray-address-without-ray", "unknown-executor", "no-jobs"],
+)
+def test_bad_executor_choices_are_refused_before_any_training(
+    tmp_path: Path, args: list[str], message: str
+):
+    out = tmp_path / "p.npz"
+    result = CliRunner().invoke(
+        app, ["train", *TINY_TRAINING, *args, "--out", str(out)], terminal_width=200
+    )
+    assert result.exit_code == 2 and message in result.output, result.output
+    assert not out.exists()
