@@ -11,8 +11,10 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from server import train_cmd
 from server.cli import app
 from server.deliberation.policy import Policy
+from server.lab.executor import Outcome
 from server.lab.seeds import over_seeds, parse_seeds
 from server.policy_files import read_policy
 
@@ -131,3 +133,38 @@ def test_bad_executor_choices_are_refused_before_any_training(
     )
     assert result.exit_code == 2 and message in result.output, result.output
     assert not out.exists()
+
+
+class _LosesTheSecondSeed:
+    """An executor whose worker dies (twice) on every unit of seed 1."""
+
+    name = "fake"
+    retries = 1
+
+    def run(self, work, units, *, context=None, setup=None, on_outcome=None):
+        outcomes = []
+        for index, unit in enumerate(units):
+            if unit.seed == 1:
+                died = "its worker process died (SIGKILL), on each of its 2 attempts"
+                outcome = Outcome(index, unit, None, died, attempts=2)
+            else:
+                outcome = Outcome(index, unit, work(context, unit))
+            outcomes.append(outcome)
+            on_outcome(outcome)
+        return outcomes
+
+    def describe(self) -> str:
+        return "a fake"
+
+
+def test_a_seed_that_fails_is_named_and_the_seeds_that_finished_are_kept(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+):
+    monkeypatch.setattr(train_cmd, "_executor", lambda *args, **kwargs: _LosesTheSecondSeed())
+    args = ["train", *TINY_TRAINING, "--learners", "maxq", "--seeds", "0-2", "--jobs", "2"]
+    result = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "p.npz")], terminal_width=300)
+    assert result.exit_code == 1, result.output
+    assert "maxq seed 1: its worker process died (SIGKILL)" in result.output
+    assert (tmp_path / "p-seed0.npz").exists() and (tmp_path / "p-seed2.npz").exists()
+    assert not (tmp_path / "p-seed1.npz").exists()
+    assert "kept the seeds that finished" in result.output
