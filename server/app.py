@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from robot_bridge.bridge import Bridge
 from robot_bridge.driver import RobotDriver
@@ -161,6 +162,23 @@ def load_policy(path: Path | None) -> tuple[Policy, str]:
     if path is None:
         return shipped_policy(), f"shipped {SHIPPED_POLICY}"
     return read_policy(path), str(path)
+
+
+def scene_facts(scenes: list[tuple[Scene, str]]) -> list[dict[str, Any]]:
+    """What an output file records of the scenes it ran on (``load_scenes``' pairs): name,
+    where it came from, size, cell size, starts and the number of victims."""
+    return [
+        {
+            "name": scene.name,
+            "source": source,
+            "width": scene.width,
+            "height": scene.height,
+            "cell_m": scene.cell_m,
+            "starts": [str(s) for s in scene.starts],
+            "victims": len(scene.victims),
+        }
+        for scene, source in scenes
+    ]
 
 
 def load_scenes(specs: list[str]) -> list[tuple[Scene, str]]:

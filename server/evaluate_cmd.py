@@ -25,6 +25,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
+from server.cli_options import ExecutorOption, RayAddressOption
 from server.cli_output import fail
 from server.errors import InputError
 
@@ -93,6 +94,8 @@ def parse_coefficients(text: str) -> ExplorationCoefficients:
 def _config_dict(
     config: EvaluationConfig, scenes: list[tuple[Scene, str]], policy: str | None
 ) -> dict[str, Any]:
+    from server.app import scene_facts
+
     coefficients = config.coefficients
     return {
         "controller": config.controller,
@@ -109,18 +112,7 @@ def _config_dict(
             "q": list(coefficients.q),
             "d": list(coefficients.d),
         },
-        "scenes": [
-            {
-                "name": scene.name,
-                "source": source,
-                "width": scene.width,
-                "height": scene.height,
-                "cell_m": scene.cell_m,
-                "starts": [str(s) for s in scene.starts],
-                "victims": len(scene.victims),
-            }
-            for scene, source in scenes
-        ],
+        "scenes": scene_facts(scenes),
     }
 
 
@@ -188,16 +180,8 @@ def evaluate(
             "or oracle (answers from the scene's truth; for comparison only)."
         ),
     ] = "console",
-    executor: Annotated[
-        str, typer.Option(help="local (this machine's processes) or ray (a Ray cluster).")
-    ] = "local",
-    ray_address: Annotated[
-        str | None,
-        typer.Option(
-            help="ray: auto (this machine's cluster) or ray://HOST:10001 (default: "
-            "a new Ray instance on this machine)."
-        ),
-    ] = None,
+    executor: ExecutorOption = "local",
+    ray_address: RayAddressOption = None,
 ) -> None:
     """Run the paper's evaluation: every scene × start × weighting case × repeats."""
     from server.app import load_policy, load_scenes

@@ -133,7 +133,7 @@ def print_outcome(
 def print_attribution(out: Console, attribution: Attribution) -> None:
     """The attribution table: every controller on the same runs, against plain
     nearest-frontier and the best hand rule, paired by scene × start cluster."""
-    from server.lab.attribution import ALPHA, MAX_SCENE_COLUMNS, describe
+    from server.lab.attribution import ALPHA, MAX_SCENE_COLUMNS
 
     best = attribution.best_rule or "best hand rule"
     shown = attribution.scenes if len(attribution.scenes) <= MAX_SCENE_COLUMNS else ()
@@ -158,17 +158,7 @@ def print_attribution(out: Console, attribution: Attribution) -> None:
             column, justify="left" if column == "controller" else "right", no_wrap=True
         )
     for r in attribution.rows:
-        table.add_row(
-            r.controller + (" (rule)" if r.hand_rule else ""),
-            str(r.runs),
-            f"{r.steps:.1f}",
-            *(f"{r.steps_by_scene[s]:.1f}" for s in shown),
-            f"{r.fully_explored}/{r.runs}",
-            f"{r.victims_found}/{r.victims_total}",
-            describe(r.vs_frontier),
-            describe(r.vs_best_rule),
-            f"{r.same_as_best_rule}/{r.runs}",
-        )
+        table.add_row(r.controller + (" (rule)" if r.hand_rule else ""), *r.cells(shown))
     wide.print(table)
     for r in attribution.rows:
         if r.hand_rule or r.vs_best_rule is None:

@@ -23,13 +23,13 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
+from server.cli_options import ExecutorOption, RayAddressOption
 from server.cli_output import fail
 from server.errors import InputError
 
 if TYPE_CHECKING:
     from server.deliberation.policy import Policy
     from server.lab.sweep import SweepSpec
-    from sim.scene import Scene
 
 __all__ = ["sweep"]
 
@@ -59,45 +59,23 @@ def _policies(spec: SweepSpec, err: Console) -> tuple[list[Policy], list[str], d
     return policies, labels, hashes
 
 
-def _scene_facts(scenes: list[tuple[Scene, str]]) -> list[dict[str, Any]]:
-    return [
-        {
-            "name": scene.name,
-            "source": source,
-            "width": scene.width,
-            "height": scene.height,
-            "starts": [str(s) for s in scene.starts],
-            "victims": len(scene.victims),
-        }
-        for scene, source in scenes
-    ]
-
-
 def sweep(
     file: Annotated[Path, typer.Argument(help="The sweep file (TOML; see docs/cluster.md).")],
     json_path: Annotated[
         Path, typer.Option("--json", help="Write {runs, summary} here, kept up to date.")
     ],
-    executor: Annotated[
-        str, typer.Option(help="local (this machine's processes) or ray (a Ray cluster).")
-    ] = "local",
+    executor: ExecutorOption = "local",
     jobs: Annotated[
         int | None,
         typer.Option(help="local: worker processes (1); ray: most units at once (2 per CPU)."),
     ] = None,
-    ray_address: Annotated[
-        str | None,
-        typer.Option(
-            help="ray: auto (this machine's cluster) or ray://HOST:10001 (default: "
-            "a new Ray instance on this machine)."
-        ),
-    ] = None,
+    ray_address: RayAddressOption = None,
     resume: Annotated[
         bool, typer.Option("--resume", help="Skip the runs already in the --json file.")
     ] = False,
 ) -> None:
     """Run a sweep of evaluations over a grid, here or on a Ray cluster."""
-    from server.app import load_scenes
+    from server.app import load_scenes, scene_facts
     from server.deliberation.policy import PolicyError
     from server.lab.errors import LabError
     from server.lab.executor import make_executor
@@ -124,7 +102,7 @@ def sweep(
         policies, labels, hashes = _policies(spec, err)
         scenes = [scene for scene, _ in loaded]
         plan = plan_sweep(spec, scenes, labels)
-        identity = {"sweep": spec.as_dict(), "policies": hashes, "scenes": _scene_facts(loaded)}
+        identity = {"sweep": spec.as_dict(), "policies": hashes, "scenes": scene_facts(loaded)}
         chosen = make_executor(executor, workers=jobs, address=ray_address)
         where = chosen.describe()
         output = SweepOutput(json_path, plan, identity, about={"executor": where})

@@ -22,6 +22,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+from server.cli_options import ExecutorOption, RayAddressOption
 from server.deliberation.policy import Policy
 from server.lab.errors import LabError
 from server.lab.executor import Executor, Outcome, make_executor
@@ -71,16 +72,8 @@ def train_command(
             "ray: most units at once (default: the cluster's CPUs)."
         ),
     ] = None,
-    executor: Annotated[
-        str, typer.Option(help="local (this machine's processes) or ray (a Ray cluster).")
-    ] = "local",
-    ray_address: Annotated[
-        str | None,
-        typer.Option(
-            help="ray: auto (this machine's cluster) or ray://HOST:10001 (default: "
-            "a new Ray instance on this machine)."
-        ),
-    ] = None,
+    executor: ExecutorOption = "local",
+    ray_address: RayAddressOption = None,
     eval_scenes: Annotated[
         int, typer.Option(help="Held-out scenes of the greedy evaluation (0: none).")
     ] = _DEFAULTS.eval_scenes,

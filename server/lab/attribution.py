@@ -80,6 +80,20 @@ class AttributionRow:
             and test.p < ALPHA
         )
 
+    def cells(self, scenes: Sequence[str]) -> list[str]:
+        """The row's figures after its name, as the tables show them: runs, mean steps,
+        steps on each of ``scenes``, explored, victims, the two tests, runs = best rule."""
+        return [
+            str(self.runs),
+            f"{self.steps:.1f}",
+            *(f"{self.steps_by_scene.get(s, math.nan):.1f}" for s in scenes),
+            f"{self.fully_explored}/{self.runs}",
+            f"{self.victims_found}/{self.victims_total}",
+            describe(self.vs_frontier),
+            describe(self.vs_best_rule),
+            f"{self.same_as_best_rule}/{self.runs}",
+        ]
+
 
 @dataclass(frozen=True, slots=True)
 class Attribution:
@@ -123,17 +137,7 @@ class Attribution:
         ]
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for r in self.rows:
-            cells = [
-                r.controller,
-                str(r.runs),
-                f"{r.steps:.1f}",
-                *(f"{r.steps_by_scene.get(s, math.nan):.1f}" for s in shown),
-                f"{r.fully_explored}/{r.runs}",
-                f"{r.victims_found}/{r.victims_total}",
-                describe(r.vs_frontier),
-                describe(r.vs_best_rule),
-                f"{r.same_as_best_rule}/{r.runs}",
-            ]
+            cells = [r.controller, *r.cells(shown)]
             lines.append("| " + " | ".join(cells) + " |")
         return "\n".join(lines)
 

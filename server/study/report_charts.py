@@ -38,7 +38,7 @@ def paired_dot_plot(
 ) -> tuple[Path, Path]:
     """Draw one measure's paired values and save ``path_stem`` ``.svg`` and ``.png``."""
     with matplotlib.rc_context({"svg.hashsalt": "hri-console-report"}):
-        return _draw(path_stem, title, unit, conditions, participants, first, second)
+        return _draw(path_stem, title, unit, conditions, (participants, first, second))
 
 
 def _draw(
@@ -46,10 +46,9 @@ def _draw(
     title: str,
     unit: str,
     conditions: tuple[str, str],
-    participants: Sequence[str],
-    first: Sequence[float],
-    second: Sequence[float],
+    paired: tuple[Sequence[str], Sequence[float], Sequence[float]],
 ) -> tuple[Path, Path]:
+    participants, first, second = paired
     n = len(participants)
     figure: Figure = plt.figure(figsize=(5.2, 4.2), dpi=100)
     try:

@@ -24,6 +24,9 @@ class FakeHandle:
 
 
 class FakeGui:
+    def add_html(self, content: str, **options: Any) -> FakeHandle:
+        return FakeHandle(content, options.get("visible", True))
+
     def add_markdown(self, content: str, **options: Any) -> FakeHandle:
         return FakeHandle(content, options.get("visible", True))
 

@@ -41,6 +41,7 @@ from server.recording.replay import ReplaySource
 from server.settings import resolve_tokens
 from tests.hri_web.conftest import OBSERVER, OPERATOR, shot, wait_for
 from tests.hri_web.test_console import button
+from tests.security.token_helpers import FakeClock
 from tests.server.console_helpers import make_console, run, settings
 from tests.server.process_helpers import free_port
 
@@ -111,24 +112,10 @@ def record(path: Path) -> None:
         raise failed[0]
 
 
-class TimelineClock:
-    """The replay's clock, moved by the test only: where playing gets to does not depend
-    on how fast the machine (or the browser on it) is."""
-
-    def __init__(self) -> None:
-        self.now = 1000.0
-
-    def __call__(self) -> float:
-        return self.now
-
-    def advance(self, seconds: float) -> None:
-        self.now += seconds
-
-
 @dataclass
 class Replay:
     console: ReplayConsole
-    clock: TimelineClock
+    clock: FakeClock
     database: Path
 
 
@@ -141,7 +128,7 @@ def replay(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Replay]:
     door = FrontDoor(
         app_settings, resolve_tokens(app_settings), AuthLimiter.from_settings(app_settings)
     )
-    clock = TimelineClock()
+    clock = FakeClock()
     console = ReplayConsole(ReplaySource.open(path, 1), door, port=port, clock=clock)
     console.start()
     yield Replay(console, clock, path)

@@ -12,18 +12,7 @@ from hri_web.panels.trial import WAITING_BANNER, TrialPanel, summary_text, trial
 from server.deliberation.decisions import Mode
 from server.driving import DrivingState
 from server.trial import TrialEndReason, TrialState, TrialStatus, TrialSummary
-from tests.hri_web.test_alert_banner import FakeHandle
-
-
-class FakeGui:
-    def add_html(self, content: str, **options: Any) -> FakeHandle:
-        return FakeHandle(content, options.get("visible", True))
-
-    def add_markdown(self, content: str, **options: Any) -> FakeHandle:
-        return FakeHandle(content, options.get("visible", True))
-
-    def add_button(self, label: str, **options: Any) -> FakeHandle:
-        return FakeHandle(label, options.get("visible", True))
+from tests.hri_web.test_alert_banner import FakeGui
 
 
 class FakeCommands:

@@ -4,8 +4,6 @@ and schemathesis over the whole OpenAPI document (no 5xx, responses match the sc
 from __future__ import annotations
 
 import contextlib
-import threading
-import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -13,7 +11,6 @@ import httpx
 import hypothesis
 import pytest
 import schemathesis
-import uvicorn
 
 from server.api.app import create_app
 from server.deliberation.decisions import Mode
@@ -25,6 +22,7 @@ from tests.server.console_helpers import (
     make_console,
     settings,
 )
+from tests.server.process_helpers import app_in_thread
 
 
 def _auth(token: str) -> dict[str, str]:
@@ -34,20 +32,8 @@ def _auth(token: str) -> dict[str, str]:
 @contextlib.contextmanager
 def _serve_in_thread(console: Console, **overrides: Any) -> Iterator[str]:
     """The console served by uvicorn in a thread; yields its base URL."""
-    app = create_app(settings(**overrides), lambda: console.runtime)
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 10
-    while not server.started:
-        assert time.monotonic() < deadline, "uvicorn did not start"
-        time.sleep(0.01)
-    port = server.servers[0].sockets[0].getsockname()[1]
-    try:
-        yield f"http://127.0.0.1:{port}"
-    finally:
-        server.should_exit = True
-        thread.join(10)
+    with app_in_thread(create_app(settings(**overrides), lambda: console.runtime)) as url:
+        yield url
 
 
 @pytest.fixture

@@ -13,39 +13,7 @@ from scipy import stats
 from server.lab.cluster_stats import blocked_cases, cluster_means, paired_clusters
 from server.lab.evaluation import RunRecord
 from server.lab.evaluation_stats import paired_tests, summarize
-
-
-def record(
-    steps: float,
-    *,
-    scene: str = "S",
-    start: int = 0,
-    case: str = "equal",
-    repeat: int = 0,
-    controller: str = "maxq",
-) -> RunRecord:
-    return RunRecord(
-        scene=scene,
-        start=start,
-        case=case,
-        repeat=repeat,
-        controller=controller,
-        seed=repeat,
-        max_steps=3000,
-        steps=int(steps),
-        fully_explored=True,
-        coverage=1.0,
-        collisions={},
-        victims_found=2,
-        victims_total=2,
-        false_tags=0,
-        hc_requests=1,
-        operator_moves=0,
-        exited=True,
-        fell=False,
-        reward=0.0,
-    )
-
+from tests.server.lab.records import record
 
 # Three clusters (scene × start); in each, six repeats that differ by a step or two, as
 # repeats do (the issue saw 485, 486, 484, 487). Controller b needs 5, 1 and 9 steps more.

@@ -16,39 +16,7 @@ from scipy import stats
 
 from server.lab.evaluation import RunRecord
 from server.lab.evaluation_stats import anova_steps, paired_tests, spread, summarize
-
-
-def record(
-    steps: float,
-    *,
-    case: str = "equal",
-    start: int = 0,
-    repeat: int = 0,
-    scene: str = "S",
-    controller: str = "frontier",
-) -> RunRecord:
-    """A hand-made run record; only the steps matter to the statistics."""
-    return RunRecord(
-        scene=scene,
-        start=start,
-        case=case,
-        repeat=repeat,
-        controller=controller,
-        seed=0,
-        max_steps=3000,
-        steps=int(steps),
-        fully_explored=True,
-        coverage=1.0,
-        collisions={},
-        victims_found=2,
-        victims_total=2,
-        false_tags=0,
-        hc_requests=1,
-        operator_moves=0,
-        exited=True,
-        fell=False,
-        reward=0.0,
-    )
+from tests.server.lab.records import record
 
 
 def groups_of(steps: dict[str, list[float]]) -> list[RunRecord]:

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from server.app import load_policy
+from server.app import load_policy, scene_facts
 from server.cli import app
 from server.lab.evaluation import EvaluationConfig, evaluate, select_cases
 from server.lab.executor import LocalExecutor
@@ -152,11 +152,8 @@ def test_an_interrupted_sweep_leaves_its_runs_and_resume_does_the_rest(tmp_path:
     identity = {
         "sweep": spec.as_dict(),
         "policies": {},
-        "scenes": [
-            {"name": "tiny", "source": str(tmp_path / "tiny.txt"), "width": 8, "height": 8,
-             "starts": [str(s) for s in scenes[0].starts], "victims": 2}
-        ],
-    }  # fmt: skip
+        "scenes": scene_facts([(scenes[0], str(tmp_path / "tiny.txt"))]),
+    }
     output = SweepOutput(out, plan, identity, every=0.0)
 
     def interrupt_after_three(unit, outcome) -> None:

@@ -11,8 +11,6 @@ import csv
 import importlib.util
 import io
 import json
-import threading
-import time
 from collections.abc import AsyncIterator, Iterator
 from pathlib import Path
 from typing import Any
@@ -21,7 +19,6 @@ import httpx
 import hypothesis
 import pytest
 import schemathesis
-import uvicorn
 
 from server.api.app import create_app
 from server.recording import SessionRow
@@ -34,6 +31,7 @@ from tests.server.console_helpers import (
     serving_app,
     settings,
 )
+from tests.server.process_helpers import app_in_thread
 from tests.server.recording.recorded import (
     bearer,
     copy_database,
@@ -230,18 +228,8 @@ def live_url(recorded: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterat
     app = create_app(
         settings(database=copy, auth_max_failures=1_000_000), lambda: make_console().runtime
     )
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 10
-    while not server.started:
-        assert time.monotonic() < deadline, "uvicorn did not start"
-        time.sleep(0.01)
-    try:
-        yield f"http://127.0.0.1:{server.servers[0].sockets[0].getsockname()[1]}"
-    finally:
-        server.should_exit = True
-        thread.join(10)
+    with app_in_thread(app) as url:
+        yield url
 
 
 @schema.parametrize()
