@@ -28,7 +28,6 @@ from server.events import (
     EStopChanged,
     Event,
     FrameSensed,
-    LinkProblem,
     MapChanged,
     ModeChanged,
     PromptClosed,
@@ -41,6 +40,7 @@ from server.events import (
     VideoCaptured,
     WeightsChanged,
 )
+from server.link_events import LinkProblem
 from server.trial_events import TrialEnded, TrialStarted
 
 __all__ = ["Changes", "ConsoleMirror", "Notice"]

@@ -2,8 +2,9 @@
 
 Everything that happens in a session (a frame, a decision, a prompt and its answer, a move's
 result, a change of mode or control, a tag, an e-stop, a deadman stop; a trial's start and
-end, in ``server.trial_events``) is published as an ``Event``: a monotonic sequence number,
-the time, and a frozen ``body`` whose class says what happened.
+end, in ``server.trial_events``; the robot's link and faults, in ``server.link_events``) is
+published as an ``Event``: a monotonic sequence number, the time, and a frozen ``body``
+whose class says what happened.
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ from server.driving import DrivingState
 from server.trial import TrialStatus
 
 __all__ = [
-    "BridgeChanged",
     "Collision",
     "CommandDropped",
     "ControlChanged",
@@ -29,13 +29,9 @@ __all__ = [
     "EStopChanged",
     "Event",
     "EventBody",
-    "FaultAcknowledged",
     "FrameSensed",
     "HandedBack",
-    "LinkProblem",
-    "LinkReconnected",
     "MapChanged",
-    "MapChoice",
     "ModeChanged",
     "MoveFinished",
     "Mover",
@@ -43,8 +39,6 @@ __all__ = [
     "PromptEscalated",
     "PromptOpened",
     "PromptTimed",
-    "ReconnectConfirmed",
-    "RobotFault",
     "SessionEnded",
     "SessionStarted",
     "StateSnapshot",
@@ -85,15 +79,6 @@ class StopReason(enum.Enum):
     SESSION_CHANGED = "session_changed"
     BRIDGE = "bridge"
     """The bridge's own deadman: the runtime's loop stopped feeding it."""
-
-
-class MapChoice(enum.Enum):
-    """What ``confirm_reconnect`` does with the belief map."""
-
-    KEEP = "keep"
-    """Keep it, re-anchored on the pose the robot reports now."""
-    CLEAR = "clear"
-    """Clear it: a fresh controller and map."""
 
 
 class EventBody:
@@ -321,65 +306,6 @@ class CommandDropped(EventBody):
     action: Action
     command_id: int | None
     reason: str
-
-
-@dataclass(frozen=True, slots=True)
-class BridgeChanged(EventBody):
-    """The active robot driver changed."""
-
-    kind: ClassVar[str] = "bridge_changed"
-    driver: str
-    detail: str
-
-
-@dataclass(frozen=True, slots=True)
-class LinkProblem(EventBody):
-    """The robot could not be sensed or moved; the runtime retries."""
-
-    kind: ClassVar[str] = "link_problem"
-    detail: str
-
-
-@dataclass(frozen=True, slots=True)
-class RobotFault(EventBody):
-    """The robot reported a FAULT (PROTOCOL.md ``code`` name, its text): the robot was
-    stopped and the controller paused; ``latched``: every move is refused until an operator
-    acknowledges it (``server.faults``)."""
-
-    kind: ClassVar[str] = "robot_fault"
-    code: str
-    text: str
-    latched: bool
-
-
-@dataclass(frozen=True, slots=True)
-class FaultAcknowledged(EventBody):
-    """An operator or experimenter acknowledged the faults ``codes``."""
-
-    kind: ClassVar[str] = "fault_acknowledged"
-    codes: tuple[str, ...]
-    by: str
-
-
-@dataclass(frozen=True, slots=True)
-class LinkReconnected(EventBody):
-    """The robot's link came back after it was lost: the robot was stopped and waits for an
-    operator to ``confirm_reconnect`` (its odometry may have been reset)."""
-
-    kind: ClassVar[str] = "link_reconnected"
-    port: str
-    detail: str
-    reconnects: int
-
-
-@dataclass(frozen=True, slots=True)
-class ReconnectConfirmed(EventBody):
-    """An operator confirmed a reconnect: ``map`` ``keep`` (re-anchored on the robot's pose)
-    or ``clear`` (a fresh belief map)."""
-
-    kind: ClassVar[str] = "reconnect_confirmed"
-    map: MapChoice
-    by: str
 
 
 @dataclass(frozen=True, slots=True)

@@ -27,12 +27,12 @@ from server.events import (
     Event,
     FrameSensed,
     MapChanged,
-    MapChoice,
     PromptClosed,
     PromptOpened,
     StateSnapshot,
     VideoCaptured,
 )
+from server.link_events import MapChoice
 
 __all__ = [
     "CLIENT_MESSAGE",

@@ -24,7 +24,7 @@ import numpy as np
 
 import server.events as events
 from robot_bridge.types import Heading, LinkState, Odometry, Pose, SensorFrame, VideoFrame
-from server import trial_events
+from server import link_events, trial_events
 from server.control import Role
 from server.deliberation.cells import CellBelief
 from server.deliberation.decisions import Mode, Prompt, PromptKind, PromptResponse
@@ -57,7 +57,7 @@ Images = dict[str, np.ndarray]
 @cache
 def _bodies() -> dict[str, type[EventBody]]:
     found: dict[str, type[EventBody]] = {}
-    for module in (events, trial_events):
+    for module in (events, trial_events, link_events):
         for name in module.__all__:
             value = getattr(module, name)
             if isinstance(value, type) and issubclass(value, EventBody) and value is not EventBody:

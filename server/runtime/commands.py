@@ -22,16 +22,14 @@ from server.errors import CommandError, PromptError
 from server.events import (
     ControlChanged,
     EStopChanged,
-    FaultAcknowledged,
     HandedBack,
     MapChanged,
-    MapChoice,
     ModeChanged,
-    ReconnectConfirmed,
     StopReason,
     VictimTagged,
     WeightsChanged,
 )
+from server.link_events import FaultAcknowledged, MapChoice, ReconnectConfirmed
 from server.runtime.snapshot import map_cells
 from server.runtime.types import TeleopCommand
 

@@ -22,7 +22,6 @@ from server.events import (
     DecisionKind,
     DecisionMade,
     FrameSensed,
-    LinkProblem,
     MapChanged,
     MoveFinished,
     Mover,
@@ -30,6 +29,7 @@ from server.events import (
     VictimTagged,
     VideoCaptured,
 )
+from server.link_events import LinkProblem
 from server.runtime.snapshot import map_cells
 from server.runtime.types import TeleopCommand
 from server.trial import TrialEndReason

@@ -14,15 +14,9 @@ from typing import TYPE_CHECKING, Any
 from robot_bridge.bridge import BridgeEvent
 from robot_bridge.serial import messages as serial_messages
 from robot_bridge.types import LinkEvent, LinkState
-from server.events import (
-    BridgeChanged,
-    DeadmanStop,
-    EventBody,
-    LinkReconnected,
-    RobotFault,
-    StopReason,
-)
+from server.events import DeadmanStop, EventBody, StopReason
 from server.faults import latches
+from server.link_events import BridgeChanged, LinkReconnected, RobotFault
 
 if TYPE_CHECKING:
     from server.runtime.runtime import Runtime

@@ -15,7 +15,8 @@ from robot_bridge.driver import RobotDriver
 from robot_bridge.errors import BridgeError
 from server.control import Client, Role, require_not_observer
 from server.errors import CommandError, NotPermittedError, RobotSetupError
-from server.events import LinkProblem, SessionEnded, StopReason
+from server.events import SessionEnded, StopReason
+from server.link_events import LinkProblem
 from server.robots import read_robot_url, start_of
 from server.trial import TrialEndReason
 

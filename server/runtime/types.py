@@ -14,7 +14,8 @@ from server.deliberation.config import PromptPolicy
 from server.deliberation.decisions import Decision, Mode, Prompt, PromptResponse, Tag
 from server.deliberation.exploration import ExplorationWeights
 from server.deliberation.targeting import ExplorationState
-from server.events import Event, LinkReconnected
+from server.events import Event
+from server.link_events import LinkReconnected
 
 __all__ = [
     "COUNTS",

@@ -9,7 +9,8 @@ from typing import Any
 import httpx
 
 from server.deliberation.decisions import Mode
-from server.events import Event, LinkProblem
+from server.events import Event
+from server.link_events import LinkProblem
 from tests.security.robot_link_helpers import serial_console, wait_for
 from tests.server.console_helpers import OPERATOR, make_console, run, serving
 from tests.server.ws_client import client

@@ -380,7 +380,7 @@ def test_the_wire_takes_the_enums_and_names_what_they_name() -> None:
     from server.api import protocol
     from server.control import Role
     from server.deliberation.decisions import Mode, PromptKind, PromptResponse
-    from server.events import MapChoice
+    from server.link_events import MapChoice
     from sim.geometry import Heading
 
     def annotation(model: Any, name: str) -> Any:

@@ -10,7 +10,7 @@ from pydantic import BaseModel, ConfigDict
 from server.api.deps import AnyRole, CommanderRole, RuntimeDep
 from server.api.protocol import FaultModel, FaultName
 from server.api.routes._errors import responses
-from server.events import MapChoice
+from server.link_events import MapChoice
 from server.runtime import Runtime
 
 router = APIRouter(tags=["faults"])
