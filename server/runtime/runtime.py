@@ -32,7 +32,7 @@ from robot_bridge.bridge import Bridge
 from robot_bridge.errors import BridgeError
 from robot_bridge.types import MapSpec
 from server.bus import EventBus, Subscription
-from server.control import Client, ControlAuthority, Deadman, EStopLatch, Role, role_title
+from server.control import Client, ControlAuthority, Deadman, EStopLatch, Role
 from server.deadman_watch import DeadmanWatch
 from server.deliberation.ahead import AheadCheck, look_ahead
 from server.deliberation.config import PromptPolicy
@@ -41,7 +41,6 @@ from server.deliberation.exploration import ExplorationWeights
 from server.errors import CommandError
 from server.events import (
     CommandDropped,
-    ControlChanged,
     DeadmanStop,
     EventBody,
     SessionEnded,
@@ -51,6 +50,7 @@ from server.events import (
 )
 from server.faults import FaultBoard
 from server.robots import RobotFactory
+from server.runtime.clients import ClientDesk
 from server.runtime.commands import OperatorCommands
 from server.runtime.loop import DeliberationLoop
 from server.runtime.obstacles import ForwardGuard, IntoObstacle
@@ -137,6 +137,7 @@ class Runtime:
         self.reports = RobotReports(self)
         self.trials = TrialDesk(self)
         self.waypoints = WaypointDesk(self)
+        self.client_desk = ClientDesk(self)
         self.forward_guard = ForwardGuard(
             IntoObstacle(self.config.into_obstacle), self.config.obstacle_confirm_s, clock
         )
@@ -276,53 +277,24 @@ class Runtime:
             self.bridge.driver.name,
         )
 
-    # -- clients ----------------------------------------------------------------------------
+    # -- clients (``server.runtime.clients``) ---------------------------------------------------
     def connect(
         self, name: str | None, role: Role, *, keepalive: bool = True, video: bool = False
     ) -> Client:
-        """A client arrived (``keepalive=False`` for a viser GUI: alive while connected;
-        ``video`` for one that shows the cameras). Its label is ``name`` (one typed at the
-        token prompt, a participant's), or its role's (``Operator``), made unique among the
-        connected clients (``Operator 2``)."""
-        client = Client(
-            name=self._free_name(name or role_title(role)),
-            role=role,
-            keepalive=keepalive,
-            last_heard=self.clock(),
-            video=video,
-        )
-        self.clients.append(client)
-        return client
+        """A client arrived (``ClientDesk.connect``)."""
+        return self.client_desk.connect(name, role, keepalive=keepalive, video=video)
 
     def rename(self, client: Client, name: str) -> str:
-        """``client`` gave its name (``hello``): its label from now on, made unique."""
-        if name != client.name:
-            client.name = self._free_name(name, but=client)
-        return client.name
-
-    def _free_name(self, name: str, *, but: Client | None = None) -> str:
-        taken = {c.name for c in self.clients if c is not but}
-        free, number = name, 2
-        while free in taken:
-            free, number = f"{name} {number}", number + 1
-        return free
+        """``client`` gave its name (``ClientDesk.rename``)."""
+        return self.client_desk.rename(client, name)
 
     def heard(self, client: Client) -> None:
         """Any message from ``client`` keeps it alive."""
         client.last_heard = self.clock()
 
     async def disconnect(self, client: Client) -> None:
-        """A client went away: a step it drives stops now; control it held is free."""
-        client.connected = False
-        if client in self.clients:
-            self.clients.remove(client)
-        if self.deadman.client is client:
-            await self.deadman_stop(
-                StopReason.DISCONNECTED, client, "the driving client disconnected"
-            )
-        if self.control.drop(client):
-            await self.bus.publish(ControlChanged(None, None, client.label, "disconnected"))
-            self.state.snapshot_due = True
+        """A client went away (``ClientDesk.disconnect``)."""
+        await self.client_desk.disconnect(client)
 
     # -- shared by the loop, the commands and the reports ---------------------------------------
     def require_may_move(self, what: str) -> None:
