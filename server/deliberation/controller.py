@@ -19,6 +19,7 @@ from server.deliberation.belief import BeliefMap
 from server.deliberation.brain import Brain, default_brain
 from server.deliberation.checks import check_instance
 from server.deliberation.config import ControllerConfig
+from server.deliberation.controller_readings import ControllerReadings
 from server.deliberation.decisions import (
     ActionDecision,
     Decision,
@@ -30,7 +31,7 @@ from server.deliberation.decisions import (
     Tag,
 )
 from server.deliberation.errors import DeliberationError, PhaseError
-from server.deliberation.exploration import ExplorationUtility, ExplorationWeights
+from server.deliberation.exploration import ExplorationWeights
 from server.deliberation.identification import Identification
 from server.deliberation.maxq.hierarchy import Node, Primitive
 from server.deliberation.moves import ACTION_OF, MOVES, PRIMITIVE_OF, MoveLog
@@ -51,7 +52,7 @@ _DEFAULT_PICKER = DirectionPicker()
 _DEFAULT_CONFIG = ControllerConfig()
 
 
-class Controller:
+class Controller(ControllerReadings):
     """One robot's mind on a ``width`` × ``height`` map of ``cell_m`` cells. See the module.
 
     ``brain`` defaults to a greedy ``MaxQAgent`` over ``policy``'s tables (an untrained,
@@ -121,36 +122,6 @@ class Controller:
         dismissals, hand-overs and target changes (no I/O here: the hook does it)."""
 
     @property
-    def phase(self) -> Phase:
-        """What the controller waits for (``Phase``)."""
-        return self._phase
-
-    @property
-    def done(self) -> bool:
-        """The run is over: the robot exited or fell, or ``end`` was called."""
-        return self._phase is Phase.DONE
-
-    @property
-    def mode(self) -> Mode:
-        """Teleop, semi-autonomous or autonomous."""
-        return self._mode
-
-    @property
-    def weights(self) -> ExplorationWeights:
-        """The operator's exploration weights w_l, w_p, w_q."""
-        return self.exploration.weights
-
-    @property
-    def pending_prompt(self) -> Prompt | None:
-        """The oldest prompt waiting for the operator's answer, if any."""
-        return self._desk.open_prompt
-
-    @property
-    def open_prompts(self) -> tuple[Prompt, ...]:
-        """Every prompt waiting for its answer, oldest first (parked ones too)."""
-        return self._desk.open_prompts
-
-    @property
     def operator_driving(self) -> bool:
         """The operator accepted a take-over and drives (until ``hand_back`` or a move that
         succeeds: ``keep_takeover``); a run that ends while they drive leaves it to them."""
@@ -171,31 +142,6 @@ class Controller:
         else:
             self._go(Phase.READY, "hand_back")
         self._emit("control_back", {})
-
-    @property
-    def utility(self) -> ExplorationUtility | None:
-        """The region utilities (eq. 7) of the last target choice, if it computed them."""
-        return self.exploration.utility
-
-    @property
-    def target(self) -> Cell | None:
-        """The exploration target cell."""
-        return self.exploration.target
-
-    @property
-    def hc_requests(self) -> int:
-        """The prompts asked (HC requests)."""
-        return self._desk.asked
-
-    @property
-    def total_reward(self) -> float:
-        """What the run earned so far."""
-        return self.score.total
-
-    @property
-    def tagged(self) -> list[Tag]:
-        """The victims tagged, by the robot or the operator, in order."""
-        return self.victims.tagged
 
     def set_mode(self, mode: Mode) -> None:
         """Switch mode. A prompt an autonomous robot no longer asks is withdrawn."""
@@ -404,12 +350,6 @@ class Controller:
             return None
         self.plan = self._assessment.suggestion(self.pose, self._mode)
         return None if self.plan is None else self.plan.action
-
-    def goal(self) -> Cell | None:
-        """The cell the robot is heading for: the candidate it approaches, else its
-        exploration target (what an operator who takes over drives towards)."""
-        cand = self.victims.candidate
-        return cand.cell if cand is not None else self.target
 
     def operator_tag(self) -> Tag | None:
         """The operator tags the cell ahead (teleop); ``None``: tagged already, or off the map."""
