@@ -15,7 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["WEIGHTING_CASES", "ExplorationCoefficients", "ExplorationWeights"]
+__all__ = [
+    "WEIGHTING_CASES",
+    "ExplorationCoefficients",
+    "ExplorationWeights",
+    "SteeringGains",
+    "steering_strengths",
+]
 
 
 def _as_numbers(name: str, values: object, count: int) -> tuple[float, ...]:
@@ -148,3 +154,49 @@ WEIGHTING_CASES: Mapping[str, ExplorationWeights] = types.MappingProxyType(
 )
 """The four weighting cases of the paper's evaluation (Sec. VI-B): all weights 1, or 20 on
 one of w_l ("terrain"), w_p ("neighbours"), w_q ("travel")."""
+
+
+@dataclass(frozen=True, slots=True)
+class SteeringGains:
+    """How much a weight that stands out steers the target choice (issue 16, point 6).
+
+    A weight's *strength* is how far it stands above the others (``steering_strengths``);
+    the target picker then scores the reachable cells of interest by their plan's steps,
+    with ``climb`` × the terrain strength added for every climbable cell the way passes
+    over (the target itself, if climbable, is entered anyway and not charged), ``turn`` ×
+    the travel strength for every 90° turn, and ``isolation`` × the neighbours strength ×
+    the share of the target's 8 neighbours already explored taken off (a cell nearly
+    enclosed by explored cells is a hole the robot would leave behind), and ``spread`` ×
+    the neighbours strength added per cell of the target's distance from the middle of the
+    cells visited so far (the explored area grows round, not in arms). All in robot steps;
+    each must be a positive finite number."""
+
+    climb: float = 2.0
+    turn: float = 0.5
+    isolation: float = 2.0
+    spread: float = 0.25
+
+    def __post_init__(self) -> None:
+        for name in ("climb", "turn", "isolation", "spread"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(
+                value, int | float | np.integer | np.floating
+            ):
+                raise ValueError(f"steering gain {name} = {value!r} is not a number")
+            if not (math.isfinite(float(value)) and float(value) > 0):
+                raise ValueError(
+                    f"steering gain {name} = {value!r} must be a positive finite number"
+                )
+            object.__setattr__(self, name, float(value))
+
+
+def steering_strengths(weights: ExplorationWeights) -> tuple[float, float, float]:
+    """How far each of w_l, w_p, w_q stands above the others: ``max(0, ln w − mean ln w)``
+    over the three. Equal weights (1, 1, 1 or 5, 5, 5) give (0, 0, 0): the target rule as it
+    was measured; only the weights' ratios count. The paper's cases (20 on one, 1 on the
+    others) give (2/3)·ln 20 ≈ 2.0 to the high one and 0 to the others."""
+    logs = [math.log(w) for w in (weights.w_l, weights.w_p, weights.w_q)]
+    mean = sum(logs) / 3
+    s_l, s_p, s_q = (max(0.0, v - mean) for v in logs)
+    # Equal weights must give exactly zero, not a rounding error of one.
+    return tuple(0.0 if s < 1e-12 else s for s in (s_l, s_p, s_q))  # type: ignore[return-value]

@@ -38,6 +38,7 @@ from server.deliberation.exploration import (
     ExplorationWeights,
     region_utilities,
 )
+from server.deliberation.exploration_settings import SteeringGains, steering_strengths
 from server.deliberation.frontier import (
     interest_around,
     isolated_nearest_plan,
@@ -45,6 +46,7 @@ from server.deliberation.frontier import (
     plan_toward_region,
 )
 from server.deliberation.planning import Cell, Plan, TargetKind, plan_to
+from server.deliberation.steering import steered_plan
 from server.deliberation.waypoints import waypoint_budget
 
 __all__ = ["DirectionPicker", "ExplorationState", "NearestFrontierPicker", "TargetPicker"]
@@ -179,6 +181,11 @@ class DirectionPicker:
     turns out unreachable (off: re-choose at every decision, as new cells come into view).
     ``ambiguity``: two best region utilities within this share of each other are a tie the
     operator may break, 0.05. ``coefficients``: those of eqs. (8)–(10).
+
+    Weights that steer (``"biased"`` only): when one of the operator's weights stands above
+    the others (``steering_strengths``), the target is the best by the steered score of
+    ``steering.steered_plan`` (less climbing for w_l, holes closed first for w_p, fewer
+    turns for w_q, by ``steering`` gains); equal weights keep the rule above unchanged.
     """
 
     pick: Pick = "biased"
@@ -189,6 +196,7 @@ class DirectionPicker:
     keep_forward: bool = True
     isolated_first: bool = True
     coefficients: ExplorationCoefficients = field(default_factory=ExplorationCoefficients)
+    steering: SteeringGains = field(default_factory=SteeringGains)
 
     def __post_init__(self) -> None:
         owner = type(self).__name__
@@ -199,6 +207,7 @@ class DirectionPicker:
         for name in ("sticky", "keep_forward", "isolated_first"):
             check_flag(owner, name, getattr(self, name))
         check_instance(owner, "coefficients", self.coefficients, ExplorationCoefficients)
+        check_instance(owner, "steering", self.steering, SteeringGains)
 
     def plan(
         self, grid: np.ndarray, pose: Pose, state: ExplorationState, *, commit: bool = True
@@ -275,6 +284,12 @@ class DirectionPicker:
         # nearest cells below: a quirk of the rule as it was measured, kept until it is
         # measured again.
         direction = chosen if chosen is not None else utility.direction
+        strengths = steering_strengths(state.weights)
+        if self.pick == "biased" and chosen is None and any(strengths):
+            prefer = utility.region_mask(direction) if direction is not None else None
+            return steered_plan(
+                grid, pose, strengths, self.steering, exclude=state.excluded, prefer=prefer
+            )
         plan = None
         if direction is not None:
             plan = plan_toward_region(

@@ -27,7 +27,6 @@ from typing import Any, Literal, cast
 
 from server.deliberation.baselines.nearest_frontier import FrontierBrain
 from server.deliberation.brain import Brain, default_brain
-from server.deliberation.controller import Controller
 from server.deliberation.decisions import Mode
 from server.deliberation.exploration import (
     WEIGHTING_CASES,
@@ -39,6 +38,7 @@ from server.deliberation.targeting import DirectionPicker, NearestFrontierPicker
 from server.deliberation.training_rules import TrainingRules
 from server.lab.episode import Measures, run_episode
 from server.lab.errors import EvaluationError
+from server.lab.evaluation_criteria import CriteriaProbe, ProbedController, ProbedPicker
 from server.lab.executor import Executor, LocalExecutor, Outcome
 from server.lab.operators import OPERATORS, SceneJudge, make_operator
 from sim.scene import Scene
@@ -197,7 +197,8 @@ class RunSpec:
 @dataclass(frozen=True, slots=True, kw_only=True)
 class RunRecord(Measures):
     """One run of the protocol: which (scene, start, case, repeat, controller, seed, step
-    limit ``max_steps``) and what it did (``Measures``)."""
+    limit ``max_steps``) and what it did (``Measures``, and each weight's criterion:
+    ``evaluation_criteria.CRITERIA``)."""
 
     scene: str
     start: int
@@ -207,6 +208,12 @@ class RunRecord(Measures):
     seed: int
     max_steps: int
     operator: str = OPERATORS[0]
+    climb_moves: int = 0
+    turns: int = 0
+    targets: int = 0
+    target_steps: float = 0.0
+    target_jump: float = 0.0
+    frontier_mean: float = 0.0
 
     def as_dict(self) -> dict[str, Any]:
         """The record as plain JSON-able values (with the totals ``collision_total`` and
@@ -283,17 +290,19 @@ def run_one(
     """One run: a semi-autonomous controller with ``spec.case``'s weights, its prompts
     answered by ``config.operator`` (``make_operator``, seeded by the run's seed); the
     ``SceneJudge`` only scores the reward (a greedy agent does not learn from it)."""
-    controller = Controller(
+    probe = CriteriaProbe(scene)
+    controller = ProbedController(
         scene.width,
         scene.height,
         cell_m=scene.cell_m,
         brain=_brain(config, policy, spec.seed),
         mode=Mode.SEMI_AUTO,
         weights=config.weights_of(spec.case),
-        picker=_picker(config),
+        picker=ProbedPicker(_picker(config), probe),
         rules=TrainingRules(SceneJudge(scene), shield=True),
         seed=spec.seed,
     )
+    controller.probe = probe
     try:
         result = run_episode(
             scene,
@@ -316,6 +325,7 @@ def run_one(
         max_steps=limit,
         operator=config.operator,
         **result.measures(),
+        **probe.measures(),
     )
 
 
