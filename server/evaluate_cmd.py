@@ -290,6 +290,17 @@ def evaluate(
             "runs": [r.as_dict() for r in records[name]],
             "summary": {**summaries[name].as_dict(), "config": config_data},
         }
+        from server.lab.evaluation_effects import effects_markdown
+
+        effects = effects_markdown(records[name])
+        if effects is not None:
+            out.print(
+                "Each weight against equal weights on what it names (bold), paired by scene × "
+                "start cluster, two-sided t-test:\n" + effects,
+                highlight=False,
+                markup=False,
+            )
+            data["weight_effects_markdown"] = effects
     else:
         for name in names:
             print_outcome(out, summaries[name], records[name])

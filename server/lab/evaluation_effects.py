@@ -24,7 +24,14 @@ from server.lab.cluster_stats import ClusterTest, cluster_means, paired_clusters
 from server.lab.evaluation import RunRecord
 from server.lab.evaluation_criteria import CRITERIA
 
-__all__ = ["NAMED", "Effect", "effects_table", "records_from_json", "weight_effects"]
+__all__ = [
+    "NAMED",
+    "Effect",
+    "effects_markdown",
+    "effects_table",
+    "records_from_json",
+    "weight_effects",
+]
 
 NAMED: dict[str, tuple[str, ...]] = {
     "terrain": ("climb_moves",),
@@ -109,6 +116,18 @@ def effects_table(effects: Sequence[Effect], *, baseline: str = "equal") -> str:
             f"{t.lower} / {t.higher} / {t.equal} |"
         )
     return "\n".join(lines)
+
+
+def effects_markdown(records: Sequence[RunRecord]) -> str | None:
+    """The table for ``evaluate``'s output: the steps and the criteria each case's weight
+    names, against equal weights; ``None`` without an equal case and another one."""
+    cases = set(r.case for r in records)
+    if "equal" not in cases or len(cases) < 2:
+        return None
+    effects = [
+        e for e in weight_effects(records) if e.named or e.measure == "steps" or e.case not in NAMED
+    ]
+    return effects_table(effects)
 
 
 def records_from_json(path: Path, *, controller: str | None = None) -> list[RunRecord]:

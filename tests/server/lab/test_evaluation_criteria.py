@@ -168,3 +168,23 @@ def test_each_case_is_paired_with_equal_weights_by_cluster(
     out = capsys.readouterr().out
     assert "| terrain | **climb_moves** | 11.25 | 8.50 | -2.75 ± 0.85 |" in out
     assert "| 4 | 4 / 0 / 0 |" in out
+
+
+def test_the_command_prints_and_writes_each_weights_effect(tmp_path: Path) -> None:
+    from tests.server.lab.test_evaluation import TINY, invoke
+
+    scene = tmp_path / "tiny.txt"
+    scene.write_text(TINY, encoding="utf-8")
+    out_json = tmp_path / "runs.json"
+    args = ["--scenes", str(scene), "--cases", "equal,travel", "--repeats", "1"]
+    code, out, err = invoke(*args, "--controller", "frontier-rule", "--json", str(out_json))
+    assert code == 0, err
+    assert "Each weight against equal weights" in out
+    assert "| travel | **turns** |" in out and "| 2 |" in out  # two starts: two clusters
+    data = json.loads(out_json.read_text())
+    assert "| travel | **turns** |" in data["weight_effects_markdown"]
+    assert {"climb_moves", "turns", "frontier_mean"} <= set(data["runs"][0])
+    # One case: nothing to compare, no table.
+    code, out, err = invoke("--scenes", str(scene), "--cases", "travel", "--repeats", "1")
+    assert code == 0, err
+    assert "Each weight against equal weights" not in out
