@@ -4,6 +4,8 @@
 The paper's rules for the coefficients (l1 > l2 > l3 > 1 and so on) are enforced; a broken
 rule is a ``ValueError`` naming the coefficient, the rule and the values.
 ``WEIGHTING_CASES`` are the four weightings of the paper's evaluation (Sec. VI-B).
+``SteeringGains`` and ``steering_strengths`` say how much a weight that stands above the
+others steers the target choice (``steering``, issue 16 point 6).
 """
 
 from __future__ import annotations

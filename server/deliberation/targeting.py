@@ -8,8 +8,9 @@ needed. Navigate then follows the plan's next step.
 - ``NearestFrontierPicker``: the nearest cell of interest (Yamauchi 1997), re-chosen at
   every decision — the baseline.
 - ``DirectionPicker``: direction-based exploration (paper Sec. V): the four region
-  utilities of eqs. (7)–(10) and D_E bias the choice, as its settings say. A direction the
-  operator chose is followed outright.
+  utilities of eqs. (7)–(10) and D_E bias the choice, as its settings say; a weight the
+  operator set above the others steers it (``steering``). A direction the operator chose is
+  followed outright.
 
 Which picker serves which brain is the caller's choice (the composition root, the lab); the
 controller's default is the direction-biased one. How the settings fare: ``docs/benchmarks.md``.
