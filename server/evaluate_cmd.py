@@ -300,7 +300,7 @@ def evaluate(
                 highlight=False,
                 markup=False,
             )
-            data["weight_effects_markdown"] = effects
+            data["summary"]["weight_effects_markdown"] = effects
     else:
         for name in names:
             print_outcome(out, summaries[name], records[name])

@@ -182,7 +182,7 @@ def test_the_command_prints_and_writes_each_weights_effect(tmp_path: Path) -> No
     assert "Each weight against equal weights" in out
     assert "| travel | **turns** |" in out and "| 2 |" in out  # two starts: two clusters
     data = json.loads(out_json.read_text())
-    assert "| travel | **turns** |" in data["weight_effects_markdown"]
+    assert "| travel | **turns** |" in data["summary"]["weight_effects_markdown"]
     assert {"climb_moves", "turns", "frontier_mean"} <= set(data["runs"][0])
     # One case: nothing to compare, no table.
     code, out, err = invoke("--scenes", str(scene), "--cases", "travel", "--repeats", "1")
