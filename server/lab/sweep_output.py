@@ -23,7 +23,14 @@ from server.lab.errors import LabError
 from server.lab.evaluation import RunRecord
 from server.lab.evaluation_stats import strict_json
 from server.lab.executor import Outcome
-from server.lab.sweep_run import RunKey, SweepPlan, SweepUnit, run_key, summarize_sweep
+from server.lab.sweep_run import (
+    RECORD_FIELDS,
+    RunKey,
+    SweepPlan,
+    SweepUnit,
+    run_key,
+    summarize_sweep,
+)
 
 __all__ = ["ResumeError", "SweepOutput"]
 
@@ -81,6 +88,12 @@ class SweepOutput:
             )
         planned = {self.plan.key(u) for u in self.plan.units}
         for run in runs:
+            missing = [name for name in RECORD_FIELDS if name not in run]
+            if missing:
+                raise ResumeError(
+                    f"--resume {self.path}: its runs lack {', '.join(missing)}, so an older "
+                    "console wrote them and this one's runs may differ; give another --json"
+                )
             key = run_key(run)
             if key not in planned:
                 raise ResumeError(f"--resume {self.path}: run {key} is not in this sweep")

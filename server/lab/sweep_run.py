@@ -27,6 +27,7 @@ from server.lab.sweep import SweepSpec
 from sim.scene import Scene
 
 __all__ = [
+    "RECORD_FIELDS",
     "Group",
     "RunKey",
     "SweepPlan",
@@ -40,7 +41,7 @@ __all__ = [
 
 RunKey = tuple[str, str | None, int, str, int, str, int]
 """A run's place in a sweep: controller, policy, base seed, scene, start, case, repeat."""
-_RECORD_FIELDS = tuple(f.name for f in fields(RunRecord))
+RECORD_FIELDS = tuple(f.name for f in fields(RunRecord))
 
 
 @dataclass(frozen=True, slots=True)
@@ -108,7 +109,7 @@ def run_key(run: Mapping[str, Any]) -> RunKey:
 
 def record_of(run: Mapping[str, Any]) -> RunRecord:
     """A run of the JSON back as a ``RunRecord``."""
-    return RunRecord(**{name: run[name] for name in _RECORD_FIELDS})
+    return RunRecord(**{name: run[name] for name in RECORD_FIELDS})
 
 
 def plan_sweep(spec: SweepSpec, scenes: Sequence[Scene], policy_labels: Sequence[str]) -> SweepPlan:

@@ -176,6 +176,14 @@ def test_an_interrupted_sweep_leaves_its_runs_and_resume_does_the_rest(tmp_path:
     other = write_sweep(tmp_path, seeds='"0-2"')
     code, said = sweep(str(other), "--json", str(out), "--resume")
     assert code == 2 and "written by another sweep (its sweep differ)" in said
+    # Runs an older console wrote (without the criteria it records now) are not mixed in.
+    data = json.loads(out.read_text())
+    for run in data["runs"]:
+        del run["turns"]
+    out.write_text(json.dumps(data))
+    path = write_sweep(tmp_path, seeds='"0-1"')  # this sweep's file again
+    code, said = sweep(str(path), "--json", str(out), "--resume")
+    assert code == 2 and "its runs lack turns, so an older console wrote them" in said
 
 
 # -- a real hri-console process ------------------------------------------------------------------
