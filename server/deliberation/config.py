@@ -9,6 +9,7 @@ from server.deliberation.checks import check_count, check_flag, check_instance, 
 from server.deliberation.decisions import PromptKind
 from server.deliberation.errors import ConfigError
 from server.deliberation.rewards import Rewards
+from server.deliberation.slot_victim import VictimSlot
 from server.deliberation.terrain import TerrainThresholds
 from server.deliberation.victims import VictimParams
 
@@ -50,6 +51,7 @@ class ControllerConfig:
     ask: frozenset[PromptKind] = frozenset(PromptKind)
     prompt_wait: PromptWait = "wait"
     ask_direction_on_tie: bool = False
+    victim_slot: VictimSlot | None = None
 
     def __post_init__(self) -> None:
         owner = type(self).__name__
@@ -71,6 +73,11 @@ class ControllerConfig:
                 f"{', '.join(PROMPT_WAITS)}"
             )
         check_flag(owner, "ask_direction_on_tie", self.ask_direction_on_tie)
+        if self.victim_slot is not None and not callable(getattr(self.victim_slot, "choose", None)):
+            raise ConfigError(
+                f"{owner}.victim_slot = {self.victim_slot!r}: give a VictimSlot "
+                "(server.deliberation.slot_victim: a ThresholdRule or a LearnedSlot) or None"
+            )
 
 
 @dataclass(frozen=True, slots=True)

@@ -39,6 +39,7 @@ from server.deliberation.planning import Cell, Plan
 from server.deliberation.prompts import PromptDesk, prompt_kind
 from server.deliberation.scoring import Scorer
 from server.deliberation.situation import NavState, Situation, nav_state
+from server.deliberation.slot_victim import SlotRun
 from server.deliberation.targeting import DirectionPicker, ExplorationState, TargetPicker
 from server.deliberation.tracker import VictimTracker
 from server.deliberation.training_rules import TrainingRules
@@ -91,6 +92,8 @@ class Controller:
         self.victims = Identification(
             self.belief, VictimTracker(config.victims, cell_m=cell_m), config, self._emit
         )
+        if config.victim_slot is not None:
+            self.victims.slot = SlotRun(config.victim_slot, config.victims, seed=seed)
         self.brain: Brain = brain if brain is not None else default_brain(policy, seed)
         self.score = Scorer(self.brain, config.rewards, rules)
         self.exploration = ExplorationState(weights or ExplorationWeights())
@@ -227,6 +230,8 @@ class Controller:
         self.frame = frame
         heat = estimate_victim(frame.thermal_k, params=self.config.victims)
         self.victims.tracker.observe(self.belief, frame.pose, heat, frame.thermal_k)
+        if self.victims.slot is not None:
+            self.victims.slot.see(self.victims.tracker.candidates, frame.pose, frame.thermal_k)
         if self._demo is not None:
             primitive, before, reward = self._demo
             self._demo = None

@@ -18,6 +18,7 @@ from server.deliberation.belief import BeliefMap
 from server.deliberation.config import ControllerConfig
 from server.deliberation.decisions import Mode, PromptKind, Tag
 from server.deliberation.planning import Cell, Plan, plan_to
+from server.deliberation.slot_victim import SlotRun
 from server.deliberation.tracker import Candidate, VictimTracker
 from server.deliberation.victims import VictimCall, call
 
@@ -43,6 +44,9 @@ class Identification:
         self.tagged: list[Tag] = []
         self.candidate: Candidate | None = None
         """The candidate being dealt with."""
+        self.slot: SlotRun | None = None
+        """Who calls a candidate from its best view when not the rule on ``p``
+        (``ControllerConfig.victim_slot``; the controller sets it)."""
         self._emit = emit
 
     def active(self, pose: Pose, mode: Mode) -> tuple[Candidate | None, Plan | None]:
@@ -50,7 +54,7 @@ class Identification:
         the robot faces it already); settles on the way those the rules settle."""
         ahead = pose.ahead()
         for cand in self.tracker.ranked(pose):
-            verdict = self.tracker.verdict(cand)
+            verdict = self._verdict(cand, mode)
             if verdict is VictimCall.DISMISS:
                 self._dismiss(cand)
                 continue
@@ -68,6 +72,15 @@ class Identification:
             return cand, plan
         return None, None
 
+    def _verdict(self, cand: Candidate, mode: Mode) -> VictimCall | None:
+        """The call on a judged candidate: the slot's when there is one, else the rule's."""
+        if self.slot is not None and cand.adjacent_p is not None:
+            asked = mode is Mode.SEMI_AUTO and PromptKind.VICTIM in self.config.ask
+            made = self.slot.call(cand.cell, cand.adjacent_p, can_ask=asked)
+            if made is not None:
+                return made
+        return self.tracker.verdict(cand)
+
     def _dismiss(self, cand: Candidate) -> None:
         self.tracker.decide(cand.cell, "dismissed")
         self._emit("dismissed", {"cell": cand.cell, "p": cand.adjacent_p})
@@ -75,6 +88,8 @@ class Identification:
     def certainty(self, cand: Candidate) -> int:
         """0 below the dismiss threshold, 1 between, 2 above the tag threshold, of the
         candidate's best-view ``p`` (its far ``p`` before it was seen from next to it)."""
+        if self.slot is not None and cand.cell in self.slot.calls:
+            return _CERTAINTY[self.slot.calls[cand.cell][1]]
         p = cand.adjacent_p if cand.adjacent_p is not None else cand.p
         return _CERTAINTY[call(p, self.config.victims)]
 

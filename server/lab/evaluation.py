@@ -27,6 +27,7 @@ from typing import Any, Literal, cast
 
 from server.deliberation.baselines.nearest_frontier import FrontierBrain
 from server.deliberation.brain import Brain, default_brain
+from server.deliberation.config import ControllerConfig
 from server.deliberation.controller import Controller
 from server.deliberation.decisions import Mode
 from server.deliberation.exploration import (
@@ -35,6 +36,7 @@ from server.deliberation.exploration import (
     ExplorationWeights,
 )
 from server.deliberation.policy import Policy, PolicyError
+from server.deliberation.slot_victim import VictimSlot
 from server.deliberation.targeting import DirectionPicker, NearestFrontierPicker, TargetPicker
 from server.deliberation.training_rules import TrainingRules
 from server.lab.episode import Measures, run_episode
@@ -137,6 +139,9 @@ class EvaluationConfig:
     seed: int = 0
     coefficients: ExplorationCoefficients = field(default_factory=ExplorationCoefficients)
     operator: str = OPERATORS[0]
+    victim_slot: VictimSlot | None = None
+    """Who calls a possible victim from its best view (``slot_victim``; issue 16, point
+    2): ``None`` keeps the paper's rule on ``p``."""
 
     def __post_init__(self) -> None:
         if self.operator not in OPERATORS:
@@ -293,6 +298,7 @@ def run_one(
         picker=_picker(config),
         rules=TrainingRules(SceneJudge(scene), shield=True),
         seed=spec.seed,
+        config=ControllerConfig(victim_slot=config.victim_slot),
     )
     try:
         result = run_episode(
