@@ -5,6 +5,7 @@ bar, a table per scene and case, the paper's statistics and, with ``--json``, ev
         [--policy FILE] [--cases all|equal,travel,...] [--repeats 6] [--json out.json]
         [--max-steps 3000] [--seed 0] [--jobs 1] [--weights W_L,W_P,W_Q]
         [--coefficients "l=4,3,2 p=5,4,3,2 q=5,4,3,2 d=3,6,12,24"] [--operator console|oracle]
+        [--victim-slot paper|alone|ask-all|tag-all|SLOT.json]
 
 ``--controller`` takes one controller, several (comma-separated), or ``attribution``: the
 hand rules and the learners on the same runs (``server.lab.attribution``), with a table that
@@ -30,10 +31,17 @@ from server.errors import InputError
 if TYPE_CHECKING:
     from server.deliberation.exploration import ExplorationCoefficients, ExplorationWeights
     from server.deliberation.policy import Policy
+    from server.deliberation.slot_victim import VictimSlot
     from server.lab.evaluation import EvaluationConfig, RunRecord
     from sim.scene import Scene
 
-__all__ = ["evaluate", "parse_coefficients", "parse_controllers", "parse_weights"]
+__all__ = [
+    "evaluate",
+    "parse_coefficients",
+    "parse_controllers",
+    "parse_victim_slot",
+    "parse_weights",
+]
 
 _COEFFICIENT_COUNTS = {"l": 3, "p": 4, "q": 4, "d": 4}
 
@@ -102,6 +110,7 @@ def _config_dict(
         "seed": config.seed,
         "mode": "semi_auto",
         "operator": config.operator,
+        "victim_slot": None if config.victim_slot is None else config.victim_slot.name,
         "coefficients": {
             "l": list(coefficients.l),
             "p": list(coefficients.p),
@@ -182,6 +191,14 @@ def evaluate(
             "or oracle (answers from the scene's truth; for comparison only)."
         ),
     ] = "console",
+    victim_slot: Annotated[
+        str | None,
+        typer.Option(
+            help="Who calls a possible victim from its best view (issue 16, point 2): a hand "
+            "rule on p (paper, alone, ask-all, tag-all) or a learned table "
+            "(benchmarks/victim_slot.py writes slot.json). Default: the paper's rule."
+        ),
+    ] = None,
 ) -> None:
     """Run the paper's evaluation: every scene × start × weighting case × repeats."""
     from server.app import load_policy, load_scenes
@@ -224,6 +241,7 @@ def evaluate(
         if json_path is not None and json_path.is_dir():
             raise InputError(f"--json {json_path}: is a directory; give a file name")
         loaded = load_scenes([*(scenes or []), *(more_scenes or [])] or ["A", "B", "C"])
+        slot = None if victim_slot is None else parse_victim_slot(victim_slot)
         configs = {
             name: EvaluationConfig(
                 controller=name,  # type: ignore[arg-type]
@@ -233,6 +251,7 @@ def evaluate(
                 seed=seed,
                 coefficients=coefs,
                 operator=operator,
+                victim_slot=slot,
             )
             for name in names
         }
@@ -330,3 +349,23 @@ def parse_controllers(text: str) -> list[str]:
                 + ", several of them comma-separated, or 'attribution'"
             )
     return list(dict.fromkeys(names))
+
+
+def parse_victim_slot(text: str) -> VictimSlot:
+    """``--victim-slot``: a hand rule's name (``slot_victim.HAND_RULES``) or a learned
+    table's JSON file (``LearnedSlot.as_dict``)."""
+    from server.deliberation.slot_victim import HAND_RULES, LearnedSlot
+
+    if text in HAND_RULES:
+        return HAND_RULES[text]
+    path = Path(text)
+    if not path.is_file():
+        raise InputError(
+            f"--victim-slot {text!r}: neither a hand rule ({', '.join(HAND_RULES)}) nor a "
+            "file; give a rule's name or the slot.json that benchmarks/victim_slot.py wrote"
+        )
+    try:
+        data = json.loads(path.read_text("utf-8"))
+        return LearnedSlot.from_dict(data, source=str(path))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
+        raise InputError(f"--victim-slot {text}: {exc}") from None

@@ -66,3 +66,23 @@ def test_evaluate_runs_the_slot_it_is_given(policy):
 def test_a_slot_that_is_no_slot_is_refused():
     with pytest.raises(ConfigError, match="victim_slot"):
         ControllerConfig(victim_slot="learned")  # type: ignore[arg-type]
+
+
+def test_evaluate_takes_a_rule_or_a_table_and_refuses_anything_else(tmp_path):
+    import json
+
+    from server.errors import InputError
+    from server.evaluate_cmd import parse_victim_slot
+    from server.lab.slot_training import CallSample, train_slot
+
+    assert parse_victim_slot("ask-all") is HAND_RULES["ask-all"]
+    table = train_slot([CallSample(SlotState(2, 3, True, True).index, 0, 1.0, 0.9)] * 6)
+    good = tmp_path / "slot.json"
+    good.write_text(json.dumps(table.as_dict()))
+    assert parse_victim_slot(str(good)) == table
+    with pytest.raises(InputError, match="neither a hand rule"):
+        parse_victim_slot("smart")
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"slot": "other"}')
+    with pytest.raises(InputError, match="not a victim-call slot table"):
+        parse_victim_slot(str(bad))
