@@ -102,8 +102,12 @@ def main() -> int:
         runs = evaluate(scene_list, config, policy=policy, jobs=args.jobs)
         return {"slot": name, "runs": [r.as_dict() for r in runs]}
 
+    best = str(trained["best_rule"])
+    # The learned slot and the best rule first: the comparison that matters is done soonest.
+    order = ["learned", best, *(n for n in HAND_RULES if n != best)]
     records: dict[str, list[RunRecord]] = {}
-    for name, slot in slots.items():
+    for name in order:
+        slot = slots[name]
         data = _stage(args.out, f"test-{name}", lambda n=name, s=slot: test(n, s))
         records[name] = [
             RunRecord(
@@ -111,7 +115,6 @@ def main() -> int:
             )
             for r in data["runs"]
         ]
-    best = str(trained["best_rule"])
     rows = compare_slots(records, best_rule=best)
     table = markdown(rows, best_rule=best)
     print(f"objective: {OBJECTIVE}; best hand rule on the training scenes: {best}")
