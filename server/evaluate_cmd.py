@@ -5,7 +5,7 @@ bar, a table per scene and case, the paper's statistics and, with ``--json``, ev
         [--policy FILE] [--cases all|equal,travel,...] [--repeats 6] [--json out.json]
         [--max-steps 3000] [--seed 0] [--jobs 1] [--weights W_L,W_P,W_Q]
         [--coefficients "l=4,3,2 p=5,4,3,2 q=5,4,3,2 d=3,6,12,24"] [--operator console|oracle]
-        [--victim-slot paper|alone|ask-all|tag-all|SLOT.json]
+        [--victim-slot paper|alone|ask-all|tag-all|learned|SLOT.json]
 
 ``--controller`` takes one controller, several (comma-separated), or ``attribution``: the
 hand rules and the learners on the same runs (``server.lab.attribution``), with a table that
@@ -43,6 +43,8 @@ __all__ = [
     "parse_weights",
 ]
 
+SHIPPED_SLOT = Path(__file__).resolve().parent / "data" / "victim-slot.json"
+"""The victim-call table trained by ``benchmarks/victim_slot.py`` (``--victim-slot learned``)."""
 _COEFFICIENT_COUNTS = {"l": 3, "p": 4, "q": 4, "d": 4}
 
 
@@ -195,8 +197,9 @@ def evaluate(
         str | None,
         typer.Option(
             help="Who calls a possible victim from its best view (issue 16, point 2): a hand "
-            "rule on p (paper, alone, ask-all, tag-all) or a learned table "
-            "(benchmarks/victim_slot.py writes slot.json). Default: the paper's rule."
+            "rule on p (paper, alone, ask-all, tag-all), learned (the shipped table) or a "
+            "table file (benchmarks/victim_slot.py writes slot.json). Default: the paper's "
+            "rule."
         ),
     ] = None,
 ) -> None:
@@ -358,11 +361,12 @@ def parse_victim_slot(text: str) -> VictimSlot:
 
     if text in HAND_RULES:
         return HAND_RULES[text]
-    path = Path(text)
+    path = SHIPPED_SLOT if text == "learned" else Path(text)
     if not path.is_file():
         raise InputError(
-            f"--victim-slot {text!r}: neither a hand rule ({', '.join(HAND_RULES)}) nor a "
-            "file; give a rule's name or the slot.json that benchmarks/victim_slot.py wrote"
+            f"--victim-slot {text!r}: neither a hand rule ({', '.join(HAND_RULES)}), "
+            "'learned' (the shipped table) nor a file; give one of those or the slot.json "
+            "that benchmarks/victim_slot.py wrote"
         )
     try:
         data = json.loads(path.read_text("utf-8"))

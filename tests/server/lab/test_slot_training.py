@@ -76,6 +76,7 @@ def test_evaluate_takes_a_rule_or_a_table_and_refuses_anything_else(tmp_path):
     from server.lab.slot_training import CallSample, train_slot
 
     assert parse_victim_slot("ask-all") is HAND_RULES["ask-all"]
+    assert parse_victim_slot("learned").name == "learned"  # the shipped table
     table = train_slot([CallSample(SlotState(2, 3, True, True).index, 0, 1.0, 0.9)] * 6)
     good = tmp_path / "slot.json"
     good.write_text(json.dumps(table.as_dict()))
