@@ -15,6 +15,9 @@ of them on the training scenes is the "best hand rule".
 scenes: ``hri-console scene generate --count 30 --seed 91000 --heat mixed --out DIR``), one
 run per scene × start, case ``equal``, the same seeds for every slot (``evaluate``'s plan).
 
+``test`` also runs the ablation ``learned-p-only``: the same table pooled by ``p``'s band
+alone (``LearnedSlot.p_only``), the bandit without the shape of the warm region.
+
 ``compare``: the objective (victims found − false tags − 0.05 × operator seconds) and its
 parts per slot, and the learned slot against the best hand rule, paired by scene × start
 cluster, n beside p (``server.lab.slot_compare``).
@@ -89,7 +92,12 @@ def main() -> int:
 
     trained = _stage(args.out, "train", train)
     learned = LearnedSlot.from_dict(json.loads((args.out / "slot.json").read_text("utf-8")))
-    slots: dict[str, VictimSlot] = {**HAND_RULES, "learned": learned}
+    # The ablation: the same table pooled by p's band alone (no shape of the warm region).
+    slots: dict[str, VictimSlot] = {
+        **HAND_RULES,
+        "learned": learned,
+        "learned-p-only": learned.p_only(),
+    }
     scene_list = [s for s, _ in load_scenes([args.scenes])]
 
     def test(name: str, slot: VictimSlot) -> dict[str, Any]:
@@ -104,7 +112,7 @@ def main() -> int:
 
     best = str(trained["best_rule"])
     # The learned slot and the best rule first: the comparison that matters is done soonest.
-    order = ["learned", best, *(n for n in HAND_RULES if n != best)]
+    order = ["learned", best, *(n for n in HAND_RULES if n != best), "learned-p-only"]
     records: dict[str, list[RunRecord]] = {}
     for name in order:
         slot = slots[name]

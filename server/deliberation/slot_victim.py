@@ -274,6 +274,26 @@ class LearnedSlot:
         call = self.greedy(state, allowed)
         return call if call is not None else self.fallback.choose(p, state, allowed, rng)
 
+    def p_only(self) -> LearnedSlot:
+        """The ablation: the same samples pooled by ``p``'s band alone (each state gets its
+        band's counts and mean rewards), i.e. the bandit without the image's shape."""
+        sums = np.array(self.means) * np.array(self.counts)
+        counts = np.array(self.counts)
+        bands = np.array([SlotState.of_index(i).p_band for i in range(N_STATES)])
+        means, pooled = np.zeros_like(sums), np.zeros_like(counts)
+        for band in range(3):
+            rows = bands == band
+            n = counts[rows].sum(axis=0)
+            means[rows] = sums[rows].sum(axis=0) / np.maximum(n, 1)
+            pooled[rows] = n
+        return LearnedSlot(
+            means=tuple(tuple(float(v) for v in row) for row in means),
+            counts=tuple(tuple(int(v) for v in row) for row in pooled),
+            min_count=self.min_count,
+            fallback=self.fallback,
+            name=f"{self.name}-p-only",
+        )
+
     def as_dict(self) -> dict[str, Any]:
         """JSON-able: the table, with each state in words."""
         return {

@@ -155,3 +155,17 @@ def test_a_learned_table_round_trips_and_a_bad_one_is_refused():
         LearnedSlot.from_dict(data)
     with pytest.raises(ValueError, match="not finite"):
         SlotTable().add(SlotState(0, 0, False, False), VictimCall.TAG, float("nan"))
+
+
+def test_the_p_only_ablation_pools_the_shape_away():
+    learned = train_slot(tiny_problem(600, seed=0))
+    pooled = learned.p_only()
+    body, radiator = SlotState(2, 3, True, True), SlotState(2, 4, False, True)
+    # Body and radiator share p's band: pooled, they get one call (tag: 50 % victims, and a
+    # tag of one pays +1 against a dismissal's 0 only when more than half are).
+    assert pooled.greedy(body, ACTIONS) is pooled.greedy(radiator, ACTIONS)
+    assert sum(pooled.counts[body.index]) == sum(learned.counts[body.index]) + sum(
+        learned.counts[radiator.index]
+    )
+    held_out = tiny_problem(3000, seed=1)
+    assert rule_value(held_out, learned) > rule_value(held_out, pooled) + 0.3
