@@ -26,7 +26,13 @@ from server.deliberation.exploration import ExplorationWeights
 from server.deliberation.policy import Policy
 from server.deliberation.targeting import DirectionPicker, NearestFrontierPicker
 from server.errors import InputError
-from server.policy_files import SHIPPED_POLICY, policy_sha256, read_policy, shipped_policy
+from server.policy_files import (
+    SHIPPED_POLICY,
+    policy_sha256,
+    read_policy,
+    shipped_policy,
+    shipped_victim_slot,
+)
 from server.recording import Recorder, SessionInfo
 from server.robots import RobotFactory, read_robot_url, start_of
 from server.runtime import DeliberationController, Runtime, RuntimeConfig
@@ -62,6 +68,7 @@ class App:
         """A fresh controller for ``map_spec``'s extent (the runtime's ``ControllerFactory``);
         ``policy``: a study condition's prompt policy over the console's settings."""
         settings = self.settings
+        learned = settings.victim_call == "learned"
         brain: Brain | None = None
         if settings.brain == "frontier":
             brain = FrontierBrain()
@@ -77,7 +84,11 @@ class App:
             picker=NearestFrontierPicker() if settings.brain == "frontier" else DirectionPicker(),
             # The console's operator is asked for a direction when the robot's is a toss-up.
             config=(policy or PromptPolicy()).apply(
-                ControllerConfig(prompt_wait=settings.prompt_wait, ask_direction_on_tie=True)
+                ControllerConfig(
+                    prompt_wait=settings.prompt_wait,
+                    ask_direction_on_tie=True,
+                    victim_slot=shipped_victim_slot() if learned else None,
+                )
             ),
             seed=settings.seed,
             keep_takeover=settings.takeover_until_hand_back,

@@ -128,6 +128,13 @@ def serve(
             "default wait)."
         ),
     ] = None,
+    victim_call: Annotated[
+        str | None,
+        typer.Option(
+            help="Who calls a possible victim seen from next to it: 'paper' (the rule on p) "
+            "or 'learned' (the shipped victim-call table; default paper)."
+        ),
+    ] = None,
     into_obstacle: Annotated[
         str | None,
         typer.Option(

@@ -43,8 +43,6 @@ __all__ = [
     "parse_weights",
 ]
 
-SHIPPED_SLOT = Path(__file__).resolve().parent / "data" / "victim-slot.json"
-"""The victim-call table trained by ``benchmarks/victim_slot.py`` (``--victim-slot learned``)."""
 _COEFFICIENT_COUNTS = {"l": 3, "p": 4, "q": 4, "d": 4}
 
 
@@ -357,11 +355,14 @@ def parse_controllers(text: str) -> list[str]:
 def parse_victim_slot(text: str) -> VictimSlot:
     """``--victim-slot``: a hand rule's name (``slot_victim.HAND_RULES``) or a learned
     table's JSON file (``LearnedSlot.as_dict``)."""
-    from server.deliberation.slot_victim import HAND_RULES, LearnedSlot
+    from server.deliberation.slot_victim import HAND_RULES
+    from server.policy_files import read_victim_slot, shipped_victim_slot
 
     if text in HAND_RULES:
         return HAND_RULES[text]
-    path = SHIPPED_SLOT if text == "learned" else Path(text)
+    if text == "learned":
+        return shipped_victim_slot()
+    path = Path(text)
     if not path.is_file():
         raise InputError(
             f"--victim-slot {text!r}: neither a hand rule ({', '.join(HAND_RULES)}), "
@@ -369,7 +370,6 @@ def parse_victim_slot(text: str) -> VictimSlot:
             "that benchmarks/victim_slot.py wrote"
         )
     try:
-        data = json.loads(path.read_text("utf-8"))
-        return LearnedSlot.from_dict(data, source=str(path))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
+        return read_victim_slot(path)
+    except ValueError as exc:
         raise InputError(f"--victim-slot {text}: {exc}") from None

@@ -6,17 +6,31 @@ reading and writing, so that the robot's mind stays free of I/O.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 from importlib import resources
 from pathlib import Path
 
 from server.deliberation.policy import Policy, PolicyError
+from server.deliberation.slot_victim import LearnedSlot
 
-__all__ = ["SHIPPED_POLICY", "policy_sha256", "read_policy", "shipped_policy", "write_policy"]
+__all__ = [
+    "SHIPPED_POLICY",
+    "SHIPPED_VICTIM_SLOT",
+    "policy_sha256",
+    "read_policy",
+    "read_victim_slot",
+    "shipped_policy",
+    "shipped_victim_slot",
+    "write_policy",
+]
 
 SHIPPED_POLICY = "maxq-policy.npz"
 """The trained policy that ships in ``server/data/`` (made by `hri-console train`)."""
+SHIPPED_VICTIM_SLOT = "victim-slot.json"
+"""The trained victim-call table that ships in ``server/data/`` (made by
+``benchmarks/victim_slot.py``; issue 16, point 2)."""
 
 
 def read_policy(path: str | os.PathLike[str]) -> Policy:
@@ -65,3 +79,26 @@ def policy_sha256(path: str | os.PathLike[str] | None) -> str:
     else:
         data = Path(path).read_bytes()
     return hashlib.sha256(data).hexdigest()
+
+
+def read_victim_slot(path: str | os.PathLike[str]) -> LearnedSlot:
+    """Read a victim-call table (``LearnedSlot.as_dict`` as JSON); ``ValueError`` names the
+    file and what is wrong with it."""
+    import json
+
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text("utf-8"))
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such victim-call table") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: cannot read the victim-call table ({exc})") from None
+    return LearnedSlot.from_dict(data, source=str(path))
+
+
+@functools.cache
+def shipped_victim_slot() -> LearnedSlot:
+    """The victim-call table shipped inside the package (read once: it is frozen)."""
+    ref = resources.files("server") / "data" / SHIPPED_VICTIM_SLOT
+    with resources.as_file(ref) as path:
+        return read_victim_slot(path)

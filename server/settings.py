@@ -116,6 +116,11 @@ class Settings(BaseSettings):
     shows WAITING FOR OPERATOR and the time); ``park``, a victim or direction prompt is set
     aside and the robot goes on exploring, the answer applied when it comes (a take-over
     still waits: the robot is stuck)."""
+    victim_call: Literal["paper", "learned"] = "paper"
+    """Who calls a possible victim seen from next to it: ``paper``, the paper's rule on
+    ``p`` (tag above 0.7, ask the operator from 0.3, dismiss below); ``learned``, the
+    shipped victim-call table (``server/data/victim-slot.json``, issue 16 point 2), which
+    also reads the shape of the warm region (docs/benchmarks.md, "Learning that matters")."""
     takeover_until_hand_back: bool = True
     """After accepting a take-over prompt the operator drives until they press "Hand back to
     robot" (the paper's HC branch). ``False``: their first move that goes through hands the

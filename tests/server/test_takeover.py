@@ -278,3 +278,17 @@ def test_clients_are_named_as_people_read_them_and_unique_among_the_connected() 
         assert runtime.connect(None, Role.OPERATOR).label == "Operator"
 
     run(main())
+
+
+def test_the_apps_controller_calls_victims_with_the_learned_table_when_set() -> None:
+    from server.deliberation.slot_victim import LearnedSlot
+
+    spec = MapSpec(8, 8, 0.9, Pose(1, 1, Heading.E))
+    for call, learned in (("paper", False), ("learned", True)):
+        app = App(settings(brain="frontier", victim_call=call), None, None, None, None, 0)
+        made = app.controller(spec, Mode.SEMI_AUTO, ExplorationWeights())
+        assert isinstance(made, Controller)
+        slot = made.config.victim_slot
+        assert (
+            isinstance(slot, LearnedSlot) is learned and (made.victims.slot is None) is not learned
+        )
