@@ -12,12 +12,10 @@ to a learner: a tabular contextual bandit over what the robot's own thermal imag
 front, whether it is wide). No ground truth enters the state;
 the truth only scores the calls in training (``server.lab.slot_training``).
 
-The calls (``VictimSlot``): ``ThresholdRule`` — the hand rules on ``p`` (``HAND_RULES``: the
-paper's and alternatives); ``LearnedSlot`` — greedy over a trained table (``SlotTable``),
-falling back to the paper's rule in a state it has too few samples of; ``ExploringSlot`` —
-a uniform random call, for training. ``SlotRun`` is one controller's: the state seen at each
-candidate's best view, and each call, made once per candidate and kept (the log training
-learns from). Decision code only: no I/O, no clock.
+Callers (``VictimSlot``): ``ThresholdRule``, the hand rules on ``p`` (``HAND_RULES``);
+``LearnedSlot``, greedy over a trained table (``SlotTable``; the paper's rule where it knows
+too little); ``ExploringSlot``, uniform random calls for training. ``SlotRun``: one
+controller's states and calls, each made once per candidate and kept. No I/O, no clock.
 """
 
 from __future__ import annotations
