@@ -94,8 +94,7 @@ class SlotState:
         p_band, rows = divmod(rest, len(ROW_BINS))
         return cls(p_band, rows, bool(floor), bool(wide))
 
-    def describe(self) -> str:
-        """In words, for the docs and the report."""
+    def describe(self) -> str:  # in words, for the docs and the report
         band = ("p < 0.3", "0.3 ≤ p ≤ 0.7", "p > 0.7")[self.p_band]
         edges = [*ROW_BINS[1:], None]
         lo, hi = ROW_BINS[self.rows], edges[self.rows]
@@ -107,8 +106,7 @@ class SlotState:
 
 
 def _largest_region(mask: np.ndarray) -> np.ndarray:
-    """The (row, column) of each pixel of ``mask``'s largest 8-connected region (none: an
-    empty 0 × 2 array)."""
+    """(row, column) of each pixel of ``mask``'s largest 8-connected region (none: 0 × 2)."""
     seen = np.zeros(mask.shape, dtype=bool)
     best: list[tuple[int, int]] = []
     h, w = mask.shape
