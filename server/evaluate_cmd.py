@@ -6,6 +6,7 @@ bar, a table per scene and case, the paper's statistics and, with ``--json``, ev
         [--max-steps 3000] [--seed 0] [--jobs 1] [--weights W_L,W_P,W_Q]
         [--executor local|ray] [--ray-address auto|ray://HOST:10001]
         [--coefficients "l=4,3,2 p=5,4,3,2 q=5,4,3,2 d=3,6,12,24"] [--operator console|oracle]
+        [--victim-slot paper|alone|ask-all|tag-all|learned|SLOT.json]
 
 ``--controller`` takes one controller, several (comma-separated), or ``attribution``: the
 hand rules and the learners on the same runs (``server.lab.attribution``), with a table that
@@ -32,10 +33,17 @@ from server.errors import InputError
 if TYPE_CHECKING:
     from server.deliberation.exploration import ExplorationCoefficients, ExplorationWeights
     from server.deliberation.policy import Policy
+    from server.deliberation.slot_victim import VictimSlot
     from server.lab.evaluation import EvaluationConfig, RunRecord
     from sim.scene import Scene
 
-__all__ = ["evaluate", "parse_coefficients", "parse_controllers", "parse_weights"]
+__all__ = [
+    "evaluate",
+    "parse_coefficients",
+    "parse_controllers",
+    "parse_victim_slot",
+    "parse_weights",
+]
 
 _COEFFICIENT_COUNTS = {"l": 3, "p": 4, "q": 4, "d": 4}
 
@@ -106,6 +114,7 @@ def _config_dict(
         "seed": config.seed,
         "mode": "semi_auto",
         "operator": config.operator,
+        "victim_slot": None if config.victim_slot is None else config.victim_slot.name,
         "coefficients": {
             "l": list(coefficients.l),
             "p": list(coefficients.p),
@@ -182,6 +191,15 @@ def evaluate(
     ] = "console",
     executor: ExecutorOption = "local",
     ray_address: RayAddressOption = None,
+    victim_slot: Annotated[
+        str | None,
+        typer.Option(
+            help="Who calls a possible victim from its best view (issue 16, point 2): a hand "
+            "rule on p (paper, alone, ask-all, tag-all), learned (the shipped table) or a "
+            "table file (benchmarks/victim_slot.py writes slot.json). Default: the paper's "
+            "rule."
+        ),
+    ] = None,
 ) -> None:
     """Run the paper's evaluation: every scene × start × weighting case × repeats."""
     from server.app import load_policy, load_scenes
@@ -226,6 +244,7 @@ def evaluate(
         if json_path is not None and json_path.is_dir():
             raise InputError(f"--json {json_path}: is a directory; give a file name")
         loaded = load_scenes([*(scenes or []), *(more_scenes or [])] or ["A", "B", "C"])
+        slot = None if victim_slot is None else parse_victim_slot(victim_slot)
         configs = {
             name: EvaluationConfig(
                 controller=name,  # type: ignore[arg-type]
@@ -235,6 +254,7 @@ def evaluate(
                 seed=seed,
                 coefficients=coefs,
                 operator=operator,
+                victim_slot=slot,
             )
             for name in names
         }
@@ -370,3 +390,26 @@ def parse_controllers(text: str) -> list[str]:
                 + ", several of them comma-separated, or 'attribution'"
             )
     return list(dict.fromkeys(names))
+
+
+def parse_victim_slot(text: str) -> VictimSlot:
+    """``--victim-slot``: a hand rule's name (``slot_victim.HAND_RULES``) or a learned
+    table's JSON file (``LearnedSlot.as_dict``)."""
+    from server.deliberation.slot_victim import HAND_RULES
+    from server.policy_files import read_victim_slot, shipped_victim_slot
+
+    if text in HAND_RULES:
+        return HAND_RULES[text]
+    if text == "learned":
+        return shipped_victim_slot()
+    path = Path(text)
+    if not path.is_file():
+        raise InputError(
+            f"--victim-slot {text!r}: neither a hand rule ({', '.join(HAND_RULES)}), "
+            "'learned' (the shipped table) nor a file; give one of those or the slot.json "
+            "that benchmarks/victim_slot.py wrote"
+        )
+    try:
+        return read_victim_slot(path)
+    except ValueError as exc:
+        raise InputError(f"--victim-slot {text}: {exc}") from None
