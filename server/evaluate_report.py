@@ -167,6 +167,12 @@ def print_attribution(out: Console, attribution: Attribution) -> None:
             verdict = "did the whole task with fewer steps than the best hand rule: learned"
         elif not r.complete:
             verdict = "did not do the whole task in every run: its steps are no gain"
+        elif r.rules_missing:
+            verdict = (
+                f"compared with {attribution.best_rule} only: {', '.join(r.rules_missing)} "
+                "(the rule without learning) was not run, so no lead is credited to learning "
+                "(--controller attribution runs every hand rule)"
+            )
         else:
             verdict = (
                 f"no significant lead over the best hand rule (two-sided p ≥ {ALPHA} or "

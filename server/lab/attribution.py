@@ -54,6 +54,9 @@ class AttributionRow:
     same_as_best_rule: int
     vs_frontier: ClusterTest | None
     vs_best_rule: ClusterTest | None
+    rules_missing: tuple[str, ...] = ()
+    """The hand rules (``HAND_RULES``) that were not run beside it: while one is missing, a
+    lead over the others is not credited to learning (the rule alone may have it)."""
 
     @property
     def complete(self) -> bool:
@@ -73,6 +76,7 @@ class AttributionRow:
         test = self.vs_best_rule
         return (
             not self.hand_rule
+            and not self.rules_missing
             and self.complete
             and test is not None
             and not math.isnan(test.p)
@@ -177,6 +181,7 @@ def attribute(records: Mapping[str, Sequence[RunRecord]]) -> Attribution:
     scenes = tuple(dict.fromkeys(r.scene for runs in records.values() for r in runs))
     mean = {name: float(np.mean([r.steps for r in runs])) for name, runs in records.items()}
     rules: list[str] = [name for name in records if name in HAND_RULES]
+    missing = tuple(name for name in HAND_RULES if name not in records)
     best = min(rules, key=lambda n: mean[n]) if rules else None
     best_steps = {_key(r): r.steps for r in records[best]} if best else {}
     rows = []
@@ -207,6 +212,7 @@ def attribute(records: Mapping[str, Sequence[RunRecord]]) -> Attribution:
                 same_as_best_rule=sum(1 for r in runs if best_steps.get(_key(r)) == r.steps),
                 vs_frontier=versus("frontier"),
                 vs_best_rule=versus(best),
+                rules_missing=missing,
             )
         )
     return Attribution(tuple(rows), best, scenes)

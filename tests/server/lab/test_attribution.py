@@ -96,6 +96,11 @@ def test_a_lead_is_credited_only_over_the_best_hand_rule_and_by_cluster():
     assert "n = 4" in table.markdown() and "| maxq | 12 | " in table.markdown()
     data = json.loads(json.dumps(table.as_dict(), allow_nan=False))
     assert data["controllers"]["flat"]["credited"] is True
+    # Without the rule alone (frontier-rule), a lead over plain frontier is not credited.
+    without_rule = attribute({k: v for k, v in records.items() if k != "frontier-rule"})
+    lone = without_rule.row("maxq")
+    assert lone.rules_missing == ("frontier-rule",) and not lone.credited
+    assert lone.vs_best_rule is not None and lone.vs_best_rule.mean_difference == -40
 
 
 def test_attribution_refuses_runs_of_different_plans():
