@@ -93,6 +93,7 @@ def test_the_lab_is_not_used_by_the_console():
         "server.train_curves",
         "server.evaluate_cmd",
         "server.evaluate_report",
+        "server.evaluate_options",
         "server.sweep_cmd",
     }
     for package in ("server", "hri_web"):
