@@ -3,7 +3,7 @@ versioned file (a numpy ``.npz``).
 
 Layout: ``format`` = ``"usar-hri-policy"``, ``version`` = 1, ``meta`` (JSON: how it was
 trained), and one array per table named ``<learner>/<table>`` (``maxq/V.forward``,
-``maxq/C.navigate``, ``flat/Q``). A file may hold one learner or both. Reading checks the
+``maxq/C.navigate``, ``flat/Q``, ``maxq-paper/V.forward``). A file may hold any of them. Reading checks the
 format, the version, every table's name, shape and values, and says what is wrong and where.
 
 Bytes in, bytes out: the deliberation layer does no I/O (``server.policy_files`` reads and
@@ -24,6 +24,7 @@ from server.deliberation.baselines.flat_q import FlatQAgent, FlatQTable
 from server.deliberation.errors import PolicyError
 from server.deliberation.maxq.agent import MaxQAgent
 from server.deliberation.maxq.learner import MaxQTables
+from server.deliberation.maxq_paper import PaperMaxQAgent, PaperTables
 
 # PolicyError lives with the package's other errors; it is named here too, where the
 # policy's readers have always found it.
@@ -31,19 +32,24 @@ __all__ = ["FORMAT", "LEARNERS", "VERSION", "Policy", "PolicyError"]
 
 FORMAT = "usar-hri-policy"
 VERSION = 1
-LEARNERS = ("maxq", "flat")
+LEARNERS = ("maxq", "flat", "maxq-paper")
+_TABLES: dict[str, type[MaxQTables | FlatQTable | PaperTables]] = {
+    "maxq": MaxQTables,
+    "flat": FlatQTable,
+    "maxq-paper": PaperTables,
+}
 
 
 @dataclass(slots=True)
 class Policy:
     """Learned tables by learner name, and how they were learned (``meta``)."""
 
-    tables: dict[str, MaxQTables | FlatQTable]
+    tables: dict[str, MaxQTables | FlatQTable | PaperTables]
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for name, table in self.tables.items():
-            expected = MaxQTables if name == "maxq" else FlatQTable if name == "flat" else None
+            expected = _TABLES.get(name)
             if expected is None:
                 raise PolicyError(f"unknown learner {name!r}: expected one of {LEARNERS}")
             if not isinstance(table, expected):
@@ -61,9 +67,18 @@ class Policy:
 
     def brain(
         self, learner: str = "maxq", *, learning: bool = False, seed: int = 0
-    ) -> MaxQAgent | FlatQAgent:
-        """A greedy (or learning) agent over a copy-free view of the tables."""
+    ) -> MaxQAgent | FlatQAgent | PaperMaxQAgent:
+        """A greedy (or learning) agent over a copy-free view of the tables (a
+        ``maxq-paper`` one still needs ``maxq_paper.bind`` to its controller)."""
         rng = np.random.default_rng(seed)
+        if learner == "maxq-paper":
+            paper = self.tables.get("maxq-paper")
+            if not isinstance(paper, PaperTables):
+                raise PolicyError(
+                    f"this policy holds {sorted(self.tables)} but no maxq-paper tables; "
+                    "train them with `hri-console train --learners maxq-paper`"
+                )
+            return PaperMaxQAgent(paper, learning=learning, rng=rng)
         if learner == "maxq":
             return MaxQAgent(self.maxq_tables(), learning=learning, rng=rng)
         if learner == "flat":
@@ -117,13 +132,13 @@ class Policy:
             meta = json.loads(str(arrays.get("meta", "{}")))
         except json.JSONDecodeError as exc:
             raise PolicyError(f"{source}: the policy's meta data is not JSON ({exc})") from None
-        tables: dict[str, MaxQTables | FlatQTable] = {}
+        tables: dict[str, MaxQTables | FlatQTable | PaperTables] = {}
         for name in LEARNERS:
             prefix = f"{name}/"
             part = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
             if not part:
                 continue
-            table: MaxQTables | FlatQTable = MaxQTables() if name == "maxq" else FlatQTable()
+            table: MaxQTables | FlatQTable | PaperTables = _TABLES[name]()
             try:
                 table.load_arrays(part, source=source)
             except ValueError as exc:

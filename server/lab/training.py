@@ -33,6 +33,8 @@ from server.deliberation.controller import Controller
 from server.deliberation.decisions import Mode
 from server.deliberation.maxq.agent import MaxQAgent
 from server.deliberation.maxq.learner import DecaySchedule, MaxQTables
+from server.deliberation.maxq_paper import PaperMaxQAgent, PaperPicker, PaperTables, bind
+from server.deliberation.targeting import DirectionPicker, TargetPicker
 from server.deliberation.training_rules import TrainingRules
 from server.lab.episode import EpisodeResult, run_episode
 from server.lab.operators import OracleOperator, SceneJudge
@@ -51,7 +53,7 @@ __all__ = [
     "train",
 ]
 
-Learner = Literal["maxq", "flat"]
+Learner = Literal["maxq", "flat", "maxq-paper"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,7 +147,7 @@ class TrainingRun:
     """A learner's tables and curves."""
 
     learner: str
-    tables: MaxQTables | FlatQTable
+    tables: MaxQTables | FlatQTable | PaperTables
     records: list[TrialRecord]
     steps_done: int
     evaluations: list[EvaluationRecord] = field(default_factory=list)
@@ -186,12 +188,15 @@ def evaluation_checkpoints(trials: int, *, dense: int, every: int) -> list[int]:
 
 def _agent(
     learner: Learner,
-    tables: MaxQTables | FlatQTable,
+    tables: MaxQTables | FlatQTable | PaperTables,
     *,
     schedule: DecaySchedule | None,
     rng: np.random.Generator,
     learning: bool,
-) -> MaxQAgent | FlatQAgent:
+) -> MaxQAgent | FlatQAgent | PaperMaxQAgent:
+    if learner == "maxq-paper":
+        assert isinstance(tables, PaperTables)
+        return PaperMaxQAgent(tables, schedule=schedule, rng=rng, learning=learning)
     if learner == "maxq":
         assert isinstance(tables, MaxQTables)
         return MaxQAgent(tables, schedule=schedule, rng=rng, learning=learning)
@@ -209,13 +214,15 @@ def train(
     """Train one learner for ``config.trials`` trials, evaluating its greedy policy at the
     checkpoints of ``config`` (see the module docstring)."""
     rng = np.random.default_rng(config.seed)
-    tables: MaxQTables | FlatQTable
+    tables: MaxQTables | FlatQTable | PaperTables
     if learner == "maxq":
         tables = MaxQTables(gamma=config.gamma)
     elif learner == "flat":
         tables = FlatQTable(gamma=config.gamma)
+    elif learner == "maxq-paper":
+        tables = PaperTables(gamma=config.gamma)
     else:
-        raise ValueError(f"learner = {learner!r}: expected 'maxq' or 'flat'")
+        raise ValueError(f"learner = {learner!r}: expected 'maxq', 'flat' or 'maxq-paper'")
     agent = _agent(learner, tables, schedule=config.schedule, rng=rng, learning=True)
     held_out = [
         generate_scene(config.width, config.height, seed=eval_scene_seed(config.seed, i))
@@ -263,7 +270,7 @@ def train(
 
 def evaluate(
     learner: Learner,
-    tables: MaxQTables | FlatQTable,
+    tables: MaxQTables | FlatQTable | PaperTables,
     scenes: list[Scene],
     config: TrainingConfig,
     *,
@@ -317,7 +324,10 @@ def run_trial(
     """One training trial: semi-autonomous, unshielded, judged by the scene's truth
     (``refuse_early_exit=False``: an evaluation run, where an exit ends it). Prompts are
     answered by the ``OracleOperator``, named here so that the shipped tables reproduce
-    (they were trained so); ``evaluate`` uses the fallible ``ConsoleOperator``."""
+    (they were trained so); ``evaluate`` uses the fallible ``ConsoleOperator``. A
+    ``maxq-paper`` agent gets its ``PaperPicker`` and is bound to the controller."""
+    paper = isinstance(agent, PaperMaxQAgent)
+    picker: TargetPicker = PaperPicker() if paper else DirectionPicker()
     controller = Controller(
         scene.width,
         scene.height,
@@ -326,7 +336,9 @@ def run_trial(
         mode=Mode.SEMI_AUTO,
         rules=TrainingRules(SceneJudge(scene), shield=False, refuse_early_exit=refuse_early_exit),
         seed=seed,
+        picker=picker,
     )
+    bind(agent, controller)
     return run_episode(
         scene,
         start,

@@ -1,0 +1,175 @@
+"""``maxq-paper``'s MAXQ-Q tables over the paper's state (``state``): ``V(a, s)`` for every
+leaf and ``C(i, s, a)`` for every composite task, ``Q(i, s, a) = V(a, s) + C(i, s, a)``.
+
+The hierarchy is the paper's Fig. 2 (``maxq.hierarchy.CHILDREN``): Root → {NUR, VI, HC};
+NUR → {Exit, Navigate, HC}; VI → {Tag, Navigate, HC}; Navigate → {F, B, rotate left,
+rotate right, HC}. Each leaf's value table is indexed by its parent's abstract state; the
+level-3 HC (the operator drives) is taken by rule when the robot is stuck, so its value
+needs no state (one entry).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from server.deliberation.maxq.hierarchy import CHILDREN, Node, Primitive, StateSpace, Task
+from server.deliberation.maxq_paper.state import (
+    IDENTIFY_SPACE,
+    NAVIGATE_SPACE,
+    NUR_SPACE,
+    ROOT_SPACE,
+)
+
+__all__ = ["LEAF_SPACES", "TASK_SPACES", "PaperTables", "stored_values_formula"]
+
+Allowed = Callable[[Task], tuple[Node, ...]]
+
+TASK_SPACES: dict[Task, StateSpace] = {
+    Task.ROOT: ROOT_SPACE,
+    Task.EXPLORE: NUR_SPACE,
+    Task.IDENTIFY: IDENTIFY_SPACE,
+    Task.NAVIGATE: NAVIGATE_SPACE,
+}
+"""The abstract state each composite task sees."""
+
+_ONE = StateSpace(("any",), (1,))
+_OWNER: dict[Node, Task | None] = {
+    Primitive.FORWARD: Task.NAVIGATE,
+    Primitive.BACKWARD: Task.NAVIGATE,
+    Primitive.ROTATE_LEFT: Task.NAVIGATE,
+    Primitive.ROTATE_RIGHT: Task.NAVIGATE,
+    Primitive.TAG: Task.IDENTIFY,
+    Primitive.EXIT: Task.EXPLORE,
+    Task.HUMAN_ROOT: Task.ROOT,
+    Task.HUMAN_EXPLORE: Task.EXPLORE,
+    Task.HUMAN_IDENTIFY: Task.IDENTIFY,
+    Task.HUMAN_NAVIGATE: None,
+}
+"""Whose state indexes each leaf's value (``None``: a single entry)."""
+LEAF_SPACES: dict[Node, StateSpace] = {
+    leaf: _ONE if owner is None else TASK_SPACES[owner] for leaf, owner in _OWNER.items()
+}
+
+
+def stored_values_formula() -> str:
+    """How the stored values add up, as a sum of table sizes."""
+    v = " + ".join(f"{s.size}" for s in LEAF_SPACES.values())
+    c = " + ".join(f"{TASK_SPACES[t].size}×{len(ch)}" for t, ch in CHILDREN.items())
+    return f"V: {v}; C: {c}"
+
+
+class PaperTables:
+    """The value and completion tables; ``gamma`` discounts a child's ``N`` steps."""
+
+    def __init__(self, *, gamma: float = 0.95) -> None:
+        if not 0.0 < gamma <= 1.0:
+            raise ValueError(f"gamma {gamma!r} must lie in (0, 1]")
+        self.gamma = gamma
+        self.V: dict[str, np.ndarray] = {
+            leaf.value: np.zeros(space.size) for leaf, space in LEAF_SPACES.items()
+        }
+        self.C: dict[str, np.ndarray] = {
+            task.value: np.zeros((TASK_SPACES[task].size, len(children)))
+            for task, children in CHILDREN.items()
+        }
+
+    @property
+    def stored_values(self) -> int:
+        """How many values the tables hold (the paper's MAXQ: 4,288)."""
+        return sum(a.size for a in self.V.values()) + sum(a.size for a in self.C.values())
+
+    @staticmethod
+    def leaf_state(leaf: Node, states: dict[Task, int]) -> int:
+        """The index of ``leaf``'s value in the state ``states``."""
+        owner = _OWNER[leaf]
+        return 0 if owner is None else states[owner]
+
+    def value(self, node: Node, states: dict[Task, int], allowed: Allowed | None = None) -> float:
+        """``V(node, s)``: a leaf's value, or a composite's best ``Q`` over its children
+        (those ``allowed`` gives; all without it)."""
+        if node in _OWNER:
+            return float(self.V[node.value][self.leaf_state(node, states)])
+        assert isinstance(node, Task)
+        children = CHILDREN[node] if allowed is None else allowed(node)
+        if not children:
+            return 0.0
+        return max(self.q(node, states, child, allowed) for child in children)
+
+    def q(
+        self, task: Task, states: dict[Task, int], child: Node, allowed: Allowed | None = None
+    ) -> float:
+        """``Q(i, s, a) = V(a, s) + C(i, s, a)``."""
+        i = CHILDREN[task].index(child)
+        return self.value(child, states, allowed) + float(self.C[task.value][states[task], i])
+
+    def greedy(
+        self,
+        task: Task,
+        states: dict[Task, int],
+        choices: tuple[Node, ...],
+        allowed: Allowed | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> Node:
+        """The child among ``choices`` with the largest ``Q``; ties are broken by ``rng``
+        at random (without one: the earliest in ``CHILDREN`` order). With 52,488 Navigate
+        states many stay unseen, all zero: a fixed tie-break would drive a greedy robot
+        into the same wall for ever there."""
+        values = [(child, self.q(task, states, child, allowed)) for child in choices]
+        best_q = max(v for _, v in values)
+        best = [
+            c for c in CHILDREN[task] for child, v in values if c is child and v >= best_q - 1e-12
+        ]
+        if rng is None or len(best) == 1:
+            return best[0]
+        return best[int(rng.integers(len(best)))]
+
+    def learn_leaf(self, leaf: Node, states: dict[Task, int], reward: float, alpha: float) -> None:
+        """``V(a, s) ← (1 − α) V(a, s) + α r``."""
+        table = self.V[leaf.value]
+        i = self.leaf_state(leaf, states)
+        table[i] += alpha * (reward - table[i])
+
+    def learn_completion(
+        self,
+        task: Task,
+        state: int,
+        child: Node,
+        after: dict[Task, int] | None,
+        steps: int,
+        alpha: float,
+        allowed: Allowed | None = None,
+    ) -> None:
+        """``C(i, s, a) ← (1 − α) C + α γ^N max_a' Q(i, s', a')``; 0 when ``task`` ended
+        (``after`` is ``None``)."""
+        target = 0.0
+        if after is not None:
+            target = self.gamma ** max(steps, 1) * self.value(task, after, allowed)
+        cell = self.C[task.value]
+        i = CHILDREN[task].index(child)
+        cell[state, i] += alpha * (target - cell[state, i])
+
+    # -- files --------------------------------------------------------------------------------
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every table by a stable name, for a policy file."""
+        out = {f"V.{k}": v for k, v in self.V.items()}
+        out.update({f"C.{k}": v for k, v in self.C.items()})
+        return out
+
+    def load_arrays(self, arrays: dict[str, np.ndarray], *, source: str) -> None:
+        """Fill the tables from ``arrays()``-style data; errors name the table and file."""
+        for name, table in self.arrays().items():
+            if name not in arrays:
+                raise ValueError(f"{source}: the maxq-paper policy has no table {name!r}")
+            data = np.asarray(arrays[name], dtype=float)
+            if data.shape != table.shape:
+                raise ValueError(
+                    f"{source}: table {name!r} has shape {data.shape}, expected {table.shape}"
+                )
+            if not np.isfinite(data).all():
+                raise ValueError(f"{source}: table {name!r} holds values that are not finite")
+            table[...] = data
+        extra = sorted(set(arrays) - set(self.arrays()))
+        if extra:
+            raise ValueError(f"{source}: unknown maxq-paper tables {extra}")
