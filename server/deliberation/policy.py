@@ -3,8 +3,9 @@ versioned file (a numpy ``.npz``).
 
 Layout: ``format`` = ``"usar-hri-policy"``, ``version`` = 1, ``meta`` (JSON: how it was
 trained), and one array per table named ``<learner>/<table>`` (``maxq/V.forward``,
-``maxq/C.navigate``, ``flat/Q``, ``maxq-paper/V.forward``). A file may hold any of them. Reading checks the
-format, the version, every table's name, shape and values, and says what is wrong and where.
+``maxq/C.navigate``, ``flat/Q``, ``maxq-paper/V.forward``). A file may hold any of them.
+Reading checks the format, the version, every table's name, shape and values, and says
+what is wrong and where.
 
 Bytes in, bytes out: the deliberation layer does no I/O (``server.policy_files`` reads and
 writes files, and finds the policy shipped with the package).
