@@ -93,8 +93,8 @@ def write_curves_png(path: Path, runs: list[TrainingRun], *, window: int = WINDO
         1, 2 if evaluated else 1, figsize=(13.5 if evaluated else 7.5, 4.4), dpi=120, squeeze=False
     )
     ax = axes[0][0]
-    colours = {"maxq": "#1f77b4", "flat": "#d62728"}
-    labels = {"maxq": "MAXQ", "flat": "flat Q-learning"}
+    colours = {"maxq": "#1f77b4", "flat": "#d62728", "maxq-paper": "#2ca02c"}
+    labels = {"maxq": "MAXQ", "flat": "flat Q-learning", "maxq-paper": "MAXQ, paper's state"}
     for run in runs:
         rewards = [r.reward for r in run.records]
         trials = range(1, len(rewards) + 1)
@@ -169,7 +169,7 @@ def train_command(
         Path, typer.Option("--out", help="Policy file to write (.npz, both learners).")
     ] = Path("policy.npz"),
     learners: Annotated[
-        str, typer.Option(help="Comma-separated: maxq, flat (both by default).")
+        str, typer.Option(help="Comma-separated: maxq, flat, maxq-paper (default maxq,flat).")
     ] = "maxq,flat",
     size: Annotated[int, typer.Option(help="Side of the training scenes, cells (8..60).")] = 20,
     max_steps: Annotated[int, typer.Option(help="Step limit of one trial.")] = 1500,
@@ -189,9 +189,9 @@ def train_command(
 ) -> None:
     """Train MAXQ and flat Q on freshly generated scenes; write the policy and the curves."""
     names = [n.strip() for n in learners.split(",") if n.strip()]
-    bad = [n for n in names if n not in ("maxq", "flat")]
+    bad = [n for n in names if n not in ("maxq", "flat", "maxq-paper")]
     if bad or not names:
-        _refuse(f"--learners {learners!r}: expected maxq and/or flat")
+        _refuse(f"--learners {learners!r}: expected maxq, flat and/or maxq-paper")
     if seeds is not None and seed is not None:
         _refuse("give --seed or --seeds, not both (--seeds 3 trains seed 3 alone)")
     try:

@@ -34,6 +34,7 @@ from server.deliberation.exploration import (
     ExplorationCoefficients,
     ExplorationWeights,
 )
+from server.deliberation.maxq_paper import PaperPicker, PaperTables, bind, evaluation_agent
 from server.deliberation.policy import Policy, PolicyError
 from server.deliberation.targeting import DirectionPicker, NearestFrontierPicker, TargetPicker
 from server.deliberation.training_rules import TrainingRules
@@ -61,15 +62,19 @@ __all__ = [
     "worker_state",
 ]
 
-ControllerName = Literal["maxq", "flat", "frontier", "frontier-rule", "maxq-untrained"]
+ControllerName = Literal[
+    "maxq", "flat", "frontier", "frontier-rule", "maxq-untrained", "maxq-paper"
+]
 CONTROLLERS: tuple[ControllerName, ...] = (
     "maxq",
     "flat",
     "frontier",
     "frontier-rule",
     "maxq-untrained",
+    "maxq-paper",
 )
-"""The controllers the protocol can evaluate; the first two need a policy."""
+"""The controllers the protocol can evaluate; ``maxq``, ``flat`` and ``maxq-paper`` (the
+paper-faithful MAXQ of ``server.deliberation.maxq_paper``) need a policy."""
 
 ATTRIBUTION: tuple[ControllerName, ...] = (
     "frontier",
@@ -90,7 +95,7 @@ DEFAULT_MAX_STEPS = 3000
 STEPS_PER_CELL = 4
 """The default step limit: ``DEFAULT_MAX_STEPS``, or this many per cell of a larger grid."""
 
-_LEARNED = ("maxq", "flat")
+_LEARNED = ("maxq", "flat", "maxq-paper")
 
 
 def select_cases(
@@ -258,6 +263,11 @@ def _brain(config: EvaluationConfig, policy: Policy | None, seed: int) -> Brain:
         return FrontierBrain()
     if config.controller == "maxq-untrained":
         return default_brain(None, seed)  # MAXQ over all-zero tables
+    if config.controller == "maxq-paper" and policy is not None:
+        policy.brain("maxq-paper")  # PolicyError when the policy has no maxq-paper tables
+        tables = policy.tables["maxq-paper"]
+        assert isinstance(tables, PaperTables)
+        return evaluation_agent(tables, seed)  # learns on during the run, from a copy
     if policy is None:
         raise PolicyError(
             f"the {config.controller} controller needs a policy; pass one "
@@ -274,6 +284,8 @@ def _picker(config: EvaluationConfig) -> TargetPicker:
     their target rule (``frontier-rule``), by direction (eqs. 7–10)."""
     if config.controller == "frontier":
         return NearestFrontierPicker()
+    if config.controller == "maxq-paper":
+        return PaperPicker(coefficients=config.coefficients)  # its D_E is its own
     return DirectionPicker(coefficients=config.coefficients)
 
 
@@ -283,17 +295,19 @@ def run_one(
     """One run: a semi-autonomous controller with ``spec.case``'s weights, its prompts
     answered by ``config.operator`` (``make_operator``, seeded by the run's seed); the
     ``SceneJudge`` only scores the reward (a greedy agent does not learn from it)."""
+    brain = _brain(config, policy, spec.seed)
     controller = Controller(
         scene.width,
         scene.height,
         cell_m=scene.cell_m,
-        brain=_brain(config, policy, spec.seed),
+        brain=brain,
         mode=Mode.SEMI_AUTO,
         weights=config.weights_of(spec.case),
         picker=_picker(config),
         rules=TrainingRules(SceneJudge(scene), shield=True),
         seed=spec.seed,
     )
+    bind(brain, controller)  # maxq-paper reads the controller's map
     try:
         result = run_episode(
             scene,

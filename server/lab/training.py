@@ -21,6 +21,7 @@ convergence off it.
 from __future__ import annotations
 
 import copy
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
@@ -33,7 +34,14 @@ from server.deliberation.controller import Controller
 from server.deliberation.decisions import Mode
 from server.deliberation.maxq.agent import MaxQAgent
 from server.deliberation.maxq.learner import DecaySchedule, MaxQTables
-from server.deliberation.maxq_paper import PaperMaxQAgent, PaperPicker, PaperTables, bind
+from server.deliberation.maxq_paper import (
+    PaperMaxQAgent,
+    PaperPicker,
+    PaperTables,
+    bind,
+    evaluation_agent,
+    paper_schedule,
+)
 from server.deliberation.targeting import DirectionPicker, TargetPicker
 from server.deliberation.training_rules import TrainingRules
 from server.lab.episode import EpisodeResult, run_episode
@@ -223,7 +231,10 @@ def train(
         tables = PaperTables(gamma=config.gamma)
     else:
         raise ValueError(f"learner = {learner!r}: expected 'maxq', 'flat' or 'maxq-paper'")
-    agent = _agent(learner, tables, schedule=config.schedule, rng=rng, learning=True)
+    schedule = config.schedule
+    if learner == "maxq-paper" and schedule == DecaySchedule():
+        schedule = paper_schedule(config.trials, config.max_steps)  # see its docstring
+    agent = _agent(learner, tables, schedule=schedule, rng=rng, learning=True)
     held_out = [
         generate_scene(config.width, config.height, seed=eval_scene_seed(config.seed, i))
         for i in range(config.eval_scenes)
@@ -292,7 +303,13 @@ def evaluate(
     frozen = copy.deepcopy(tables)
     results: list[EpisodeResult] = []
     for i, scene in enumerate(scenes):
-        agent = _agent(learner, frozen, schedule=None, rng=np.random.default_rng(i), learning=False)
+        agent: Brain
+        if isinstance(frozen, PaperTables):
+            agent = evaluation_agent(frozen, i)  # learns on, from its own copy
+        else:
+            agent = _agent(
+                learner, frozen, schedule=None, rng=np.random.default_rng(i), learning=False
+            )
         start = i % len(scene.starts)
         results.append(run_trial(scene, start, agent, config, seed=i, refuse_early_exit=False))
     n = len(results)
@@ -339,7 +356,7 @@ def run_trial(
         picker=picker,
     )
     bind(agent, controller)
-    return run_episode(
+    result = run_episode(
         scene,
         start,
         controller,
@@ -348,3 +365,7 @@ def run_trial(
         points=False,
         operator=OracleOperator(scene),
     )
+    if isinstance(agent, PaperMaxQAgent):
+        # Its curve shows what it learns from: Table I's rewards for its own moves.
+        return dataclasses.replace(result, reward=agent.run_reward)
+    return result

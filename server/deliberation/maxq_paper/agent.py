@@ -25,6 +25,8 @@ once the ``Controller`` is built (``bind``). Operators' moves are not learned fr
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Unpack
@@ -35,7 +37,7 @@ from robot_bridge.types import Heading
 from server.deliberation.cells import CELLS_OF_INTEREST, PASSABLE
 from server.deliberation.exploration import ExplorationCoefficients
 from server.deliberation.maxq.hierarchy import Node, Primitive, Task
-from server.deliberation.maxq.learner import AgentSetup, LearningAgent
+from server.deliberation.maxq.learner import AgentSetup, DecaySchedule, LearningAgent
 from server.deliberation.maxq_paper.reading import (
     MoveRecord,
     PaperView,
@@ -50,7 +52,7 @@ from server.deliberation.moves import ACTION_OF
 from server.deliberation.rewards import Rewards
 from server.deliberation.situation import NavState, Situation
 
-__all__ = ["PaperMaxQAgent", "bind"]
+__all__ = ["PaperMaxQAgent", "bind", "evaluation_agent", "paper_schedule"]
 
 FACED_LIMIT = 3
 """A cell of interest the robot faced at this many decisions and still cannot classify is
@@ -94,6 +96,10 @@ class PaperMaxQAgent(LearningAgent):
         self._avoided: set[tuple[int, int, Heading]] = set()
         self._faced: dict[tuple[int, int], int] = {}
         self._excluded: np.ndarray | None = None
+        self._exit_refused = False
+        self.run_reward = 0.0
+        """What the run earned by this agent's rewards (Table I's for Navigate's moves),
+        since ``attach``: the learning curve's figure."""
 
     def attach(
         self, view: PaperView, *, coefficients: ExplorationCoefficients | None = None
@@ -107,6 +113,8 @@ class PaperMaxQAgent(LearningAgent):
         self._faced.clear()
         self._excluded = None
         self._operator_direction = None
+        self._exit_refused = False
+        self.run_reward = 0.0
 
     # -- the controller's calls ------------------------------------------------------------
     @property
@@ -161,8 +169,11 @@ class PaperMaxQAgent(LearningAgent):
 
     def end_episode(self) -> None:
         """The run is over: close the leaf and every task (completion 0)."""
-        if self.learning and self._leaf is not None:
-            self._learn_leaf(self._last_move_reward())
+        if self._leaf is not None:
+            reward = self._last_move_reward()
+            self.run_reward += reward
+            if self.learning:
+                self._learn_leaf(reward)
         self._leaf = None
         if self.learning:
             for frame in self.stack:
@@ -193,7 +204,11 @@ class PaperMaxQAgent(LearningAgent):
             excluded=self._excluded,
         )
         self.direction = r.direction
-        return r
+        if self._leaf is Primitive.EXIT:
+            self._exit_refused = True  # asked again after an exit: training refused it
+        elif self._leaf in ACTION_OF or self._leaf is Task.HUMAN_NAVIGATE:
+            self._exit_refused = False
+        return dataclasses.replace(r, exit_refused=self._exit_refused)
 
     def _note_faced(self, view: PaperView) -> None:
         pose = view.pose
@@ -274,6 +289,7 @@ class PaperMaxQAgent(LearningAgent):
         if self._leaf is None:
             return
         reward = self._last_move_reward()
+        self.run_reward += reward
         if self.learning:
             self._learn_leaf(reward)
         leaf, move, self._leaf = self._leaf, self._move, None
@@ -333,3 +349,34 @@ def bind(brain: object, controller: Any) -> None:
     if isinstance(brain, PaperMaxQAgent):
         coefficients = getattr(getattr(controller, "picker", None), "coefficients", None)
         brain.attach(controller, coefficients=coefficients)
+
+
+EVALUATION_EPSILON = 0.05
+"""The exploration rate ``maxq-paper`` is evaluated with (``evaluation_agent``)."""
+
+
+def paper_schedule(trials: int, max_steps: int) -> DecaySchedule:
+    """The paper's decay — epsilon and the learning rate from 1 down by 0.01 — stretched
+    over a training run of ``trials`` × up to ``max_steps`` steps: a decrement every
+    ``0.4 · trials · max_steps / 95`` steps (at least the paper's 100), so that both reach
+    their floor of 0.05 about half-way. The paper's own pace (every 100 steps: epsilon 0
+    after 10,000 steps, some 7 trials) left 10,368 Navigate states all but unlearned here
+    (greedy coverage 1–3 % after 40 trials)."""
+    every = max(100, round(0.4 * trials * max_steps / 95))
+    return DecaySchedule(every=every, epsilon_min=EVALUATION_EPSILON, alpha_min=0.05)
+
+
+def evaluation_agent(tables: PaperTables, seed: int) -> PaperMaxQAgent:
+    """``maxq-paper`` as evaluated: the paper's robot "continuously learns" — it goes on
+    learning during a run, from a copy of ``tables`` (runs stay independent and the policy
+    untouched), epsilon-greedy at ``EVALUATION_EPSILON`` with the learning rate at 0.05.
+    A frozen greedy one has no memory in its state and turns on the spot for ever where its
+    values loop (measured: coverage 1–2 % in 3,000 steps after 40 trials)."""
+    schedule = DecaySchedule(epsilon_min=EVALUATION_EPSILON, alpha_min=0.05)
+    return PaperMaxQAgent(
+        copy.deepcopy(tables),
+        schedule=schedule,
+        rng=np.random.default_rng(seed),
+        learning=True,
+        steps_done=10**9,
+    )

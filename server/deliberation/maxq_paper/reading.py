@@ -84,6 +84,8 @@ class Reading:
     candidate: Cell | None
     ahead_passable: bool
     behind_passable: bool
+    exit_refused: bool = False
+    """Training refused the last exit and the robot has not moved since: not again."""
 
     def states(self, identifying: bool) -> dict[Task, int]:
         """Every task's state index; Navigate's for the purpose at hand (0 if none)."""
@@ -151,7 +153,9 @@ def allowed_children(
     Rules, not learned (the paper's own, or what a subtask needs to start): VI only with a
     candidate to deal with, Tag only facing one whose ``p`` is above the tag threshold, the
     operator asked about a victim only in the uncertain band and for a direction only on a
-    toss-up, Navigate only with a direction to go, and the operator drives (level-3 HC)
+    toss-up, Navigate only with a direction to go, no exit again right after training
+    refused one while there is a direction to go (nor ever then with the ``shield`` on), and
+    the operator drives (level-3 HC)
     when the robot is stuck. ``shield`` (evaluation, console) keeps forward and backward to
     cells the map shows passable. Root's choice of NUR or VI is learned.
     """
@@ -166,7 +170,11 @@ def allowed_children(
         if s.may_ask(s.root_kind) and (toss_up or victim):
             out.append(Task.HUMAN_ROOT)
     elif task is Task.EXPLORE:
-        out.append(Primitive.EXIT)
+        # Deployment (``shield``) exits only when nothing is left, as the shield keeps the
+        # moves: NUR's choice to give up is learned in training (an early exit: −10).
+        refused = r.exit_refused or shield
+        if not (refused and r.direction is not None):
+            out.append(Primitive.EXIT)
         if r.direction is not None:
             out.append(Task.NAVIGATE)
         if (
@@ -229,8 +237,10 @@ def move_reward(rewards: Rewards, move: MoveRecord, belief: BeliefMap, after: Po
     unvisited cell in the desired direction (0 into one elsewhere: Table I names none),
     −1 into a visited cell, −20 a collision (a move that stayed put against a cell the map
     now shows impassable, or a fall), +10 a turn away from an obstacle ahead to a cell that
-    is not one (once per cell and heading, so that turning to and fro does not pay); 0
-    otherwise (a turn, or a slip on rubble: Table I has no slip)."""
+    is not one (once per cell and heading, so that turning to and fro does not pay); any
+    other turn −1 (ours: Table I prices no turn, and at 0 the greedy robot learned to turn
+    on the spot for ever — coverage 0.5–4 % once epsilon reached 0, in a 16-trial run); 0
+    a slip on rubble (Table I has no slip)."""
     action, before = move.action, move.before
     if action in (Action.FORWARD, Action.BACKWARD):
         moved = (after.x, after.y) == move.target
@@ -246,7 +256,7 @@ def move_reward(rewards: Rewards, move: MoveRecord, belief: BeliefMap, after: Po
     turned_to_free = PASSABLE[belief.category(*after.ahead())]
     if move.ahead_blocked and move.novel and after.heading != before.heading and turned_to_free:
         return rewards.avoid_obstacle
-    return 0.0
+    return rewards.move_visited  # ours: a turn costs a step, as a revisit does
 
 
 @dataclass(frozen=True, slots=True)

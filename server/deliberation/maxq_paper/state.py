@@ -3,13 +3,17 @@
 Navigate's state is the paper's S(C_1..C_8, D_E, D_xy, L_V/R) (Sec. IV-A.4):
 
 - ``C_1 … C_8``: the eight cells around the robot, clockwise from the one ahead
-  (``BeliefMap.neighbours``, the paper's Fig. 3), each in one of three classes of the
-  paper's cell categories (Sec. V): ``NEW`` — a cell of interest the robot may enter or
-  learn about (unknown, open unvisited, unvisited climbable); ``VISITED`` — explored and
-  passable (open visited, visited climbable); ``BLOCKED`` — not to be entered (unknown
+  (``BeliefMap.neighbours``, the paper's Fig. 3). The four the robot can enter after at
+  most one turn (ahead, right, behind, left) are each in one of three classes of the
+  paper's cell categories (Sec. V), the four diagonal ones only blocked or not: ``NEW``
+  — a cell of interest the robot may enter or learn about (unknown, open unvisited,
+  unvisited climbable); ``VISITED`` — explored and passable (open visited, visited
+  climbable); ``BLOCKED`` — not to be entered (unknown
   obstacle, non-climbable, drop, victim, beyond the map). The paper names the variables
   but not how finely a cell is coded; three classes are the fewest that still tell apart
   what its Navigate rewards pay for (+15 a new cell, −1 a visited one, −20 a collision).
+  All eight in three classes (52,488 states) learned too slowly to be measured here: in
+  16 trials the greedy robot's coverage fell to 1–4 % as epsilon reached 0.
 - ``D_xy``: the depth profile of the cell ahead, as its classification tells it: whether
   that cell is climbable rubble (the only thing D_xy adds beyond ``C_1``'s class).
 - the direction: D_E, the desired exploration direction, when Navigate serves NUR; the
@@ -97,9 +101,11 @@ IDENTIFY_SPACE = StateSpace(("certainty", "adjacent"), (3, 2))
 whether the robot faces it from the next cell."""
 NAVIGATE_SPACE = StateSpace(
     (*(f"C{i}" for i in range(1, 9)), "D_xy_climbable", "direction"),
-    (3,) * 8 + (2, 4),
+    (3, 2) * 4 + (2, 4),
 )
-"""Navigate's S(C_1..C_8, D_E, D_xy, L_V/R): 3^8 · 2 · 4 = 52,488 states."""
+"""Navigate's S(C_1..C_8, D_E, D_xy, L_V/R): 3^4 · 2^4 · 2 · 4 = 10,368 states (the four
+cells the robot can enter after at most one turn in three classes, the diagonal ones as
+blocked or not)."""
 
 
 def cell_class(belief: CellBelief) -> CellClass:
@@ -121,8 +127,12 @@ class NavigateState:
     direction: Direction
 
     def values(self) -> tuple[int, ...]:
-        """The values in ``NAVIGATE_SPACE`` order."""
-        return (*(int(c) for c in self.cells), int(self.climbable_ahead), int(self.direction))
+        """The values in ``NAVIGATE_SPACE`` order: C_1, C_3, C_5, C_7 by class, C_2, C_4,
+        C_6, C_8 as 1 when blocked, else 0."""
+        coded = (
+            int(c) if i % 2 == 0 else int(c is CellClass.BLOCKED) for i, c in enumerate(self.cells)
+        )
+        return (*coded, int(self.climbable_ahead), int(self.direction))
 
     @property
     def index(self) -> int:
