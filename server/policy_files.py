@@ -13,10 +13,21 @@ from pathlib import Path
 
 from server.deliberation.policy import Policy, PolicyError
 
-__all__ = ["SHIPPED_POLICY", "policy_sha256", "read_policy", "shipped_policy", "write_policy"]
+__all__ = [
+    "SHIPPED_PAPER_POLICY",
+    "SHIPPED_POLICY",
+    "policy_sha256",
+    "read_policy",
+    "shipped_policy",
+    "write_policy",
+]
 
 SHIPPED_POLICY = "maxq-policy.npz"
 """The trained policy that ships in ``server/data/`` (made by `hri-console train`)."""
+SHIPPED_PAPER_POLICY = "maxq-paper-policy.npz"
+"""The paper-faithful MAXQ's tables (`hri-console train --learners maxq-paper`), shipped
+beside the product's policy in a file of their own so that it stays as trained;
+``shipped_policy`` adds them to it."""
 
 
 def read_policy(path: str | os.PathLike[str]) -> Policy:
@@ -45,7 +56,8 @@ def write_policy(path: str | os.PathLike[str], policy: Policy) -> Path:
 
 
 def shipped_policy() -> Policy:
-    """The trained MAXQ policy that ships with the console."""
+    """The trained MAXQ policy that ships with the console, with the paper-faithful MAXQ's
+    tables (``SHIPPED_PAPER_POLICY``) when they ship too."""
     ref = resources.files("server") / "data" / SHIPPED_POLICY
     try:
         data = ref.read_bytes()
@@ -54,7 +66,14 @@ def shipped_policy() -> Policy:
             f"the package has no shipped policy ({ref}); reinstall the console or pass "
             "--policy FILE"
         ) from None
-    return Policy.from_bytes(data, source=f"shipped policy {SHIPPED_POLICY}")
+    policy = Policy.from_bytes(data, source=f"shipped policy {SHIPPED_POLICY}")
+    paper = resources.files("server") / "data" / SHIPPED_PAPER_POLICY
+    if "maxq-paper" not in policy.tables and paper.is_file():
+        extra = Policy.from_bytes(paper.read_bytes(), source=f"shipped {SHIPPED_PAPER_POLICY}")
+        if "maxq-paper" in extra.tables:
+            policy.tables["maxq-paper"] = extra.tables["maxq-paper"]
+            policy.meta["maxq-paper"] = extra.meta
+    return policy
 
 
 def policy_sha256(path: str | os.PathLike[str] | None) -> str:

@@ -191,7 +191,7 @@ def train_command(
     names = [n.strip() for n in learners.split(",") if n.strip()]
     bad = [n for n in names if n not in ("maxq", "flat", "maxq-paper")]
     if bad or not names:
-        _refuse(f"--learners {learners!r}: expected maxq, flat and/or maxq-paper")
+        _refuse(f"--learners {learners!r}: expected maxq and/or flat (or maxq-paper)")
     if seeds is not None and seed is not None:
         _refuse("give --seed or --seeds, not both (--seeds 3 trains seed 3 alone)")
     try:
