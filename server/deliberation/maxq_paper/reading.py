@@ -235,8 +235,12 @@ def move_record(
 def move_reward(rewards: Rewards, move: MoveRecord, belief: BeliefMap, after: Pose) -> float:
     """Table I's Navigate reward of ``move``, seen from where it left the robot: +15 into an
     unvisited cell in the desired direction (0 into one elsewhere: Table I names none),
-    −1 into a visited cell, −20 a collision (a move that stayed put against a cell the map
-    now shows impassable, or a fall), +10 a turn away from an obstacle ahead to a cell that
+    −1 into a visited cell — 0 when the move goes the way D_E points (ours: the paper names
+    "moving in the desired exploration direction" as one of Navigate's three reward factors
+    but Table I prices it only into new cells; with −1 there too, after 200 trials the robot
+    turned on the spot inside explored ground — nothing there earns more than turning — and
+    covered 5 % of the held-out generated scenes), −20 a collision (a move that stayed put
+    against a cell the map now shows impassable, or a fall), +10 a turn away from an obstacle ahead to a cell that
     is not one (once per cell and heading, so that turning to and fro does not pay); any
     other turn −1 (ours: Table I prices no turn, and at 0 the greedy robot learned to turn
     on the spot for ever — coverage 0.5–4 % once epsilon reached 0, in a 16-trial run); 0
@@ -248,10 +252,11 @@ def move_reward(rewards: Rewards, move: MoveRecord, belief: BeliefMap, after: Po
         if moved and impassable:
             return rewards.collision  # it fell: the map shows the cell a drop now
         if moved:
-            if move.target_visits > 0:
-                return rewards.move_visited
             heading = before.heading if action is Action.FORWARD else before.heading.opposite()
-            return rewards.move_new_desired if heading == move.desired else 0.0
+            desired = heading == move.desired
+            if move.target_visits > 0:
+                return 0.0 if desired else rewards.move_visited
+            return rewards.move_new_desired if desired else 0.0
         return rewards.collision if impassable else 0.0
     turned_to_free = PASSABLE[belief.category(*after.ahead())]
     if move.ahead_blocked and move.novel and after.heading != before.heading and turned_to_free:

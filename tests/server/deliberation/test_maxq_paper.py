@@ -177,7 +177,9 @@ def test_table_i_rewards_for_navigate():
     north = Pose(1, 1, Heading.N)
     belief.grid[0, 1] = B.OPEN_VISITED
     belief.visits[0, 1] = 1
-    assert _reward(belief, Action.FORWARD, north, Pose(1, 0, Heading.N), Heading.N) == -1
+    assert _reward(belief, Action.FORWARD, north, Pose(1, 0, Heading.N), Heading.E) == -1
+    # ... but nothing when it goes the way D_E points (ours)
+    assert _reward(belief, Action.FORWARD, north, Pose(1, 0, Heading.N), Heading.N) == 0
     # a slip: it stayed put on passable ground — 0
     assert _reward(belief, Action.FORWARD, north, north, Heading.N) == 0
     # facing the wall east, a turn to a free cell avoids it: +10; any other turn −1
