@@ -240,11 +240,11 @@ def move_reward(rewards: Rewards, move: MoveRecord, belief: BeliefMap, after: Po
     but Table I prices it only into new cells; with −1 there too, after 200 trials the robot
     turned on the spot inside explored ground — nothing there earns more than turning — and
     covered 5 % of the held-out generated scenes), −20 a collision (a move that stayed put
-    against a cell the map now shows impassable, or a fall), +10 a turn away from an obstacle ahead to a cell that
-    is not one (once per cell and heading, so that turning to and fro does not pay); any
-    other turn −1 (ours: Table I prices no turn, and at 0 the greedy robot learned to turn
-    on the spot for ever — coverage 0.5–4 % once epsilon reached 0, in a 16-trial run); 0
-    a slip on rubble (Table I has no slip)."""
+    against a cell the map now shows impassable, or a fall), +10 a turn away from an
+    obstacle ahead to a cell that is not one (once per cell and heading, so that turning to
+    and fro does not pay); any other turn −1 (ours: Table I prices no turn, and at 0 the
+    greedy robot learned to turn on the spot for ever — coverage 0.5–4 % once epsilon
+    reached 0, in a 16-trial run); 0 a slip on rubble (Table I has no slip)."""
     action, before = move.action, move.before
     if action in (Action.FORWARD, Action.BACKWARD):
         moved = (after.x, after.y) == move.target
