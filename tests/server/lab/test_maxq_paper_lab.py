@@ -123,3 +123,14 @@ def test_the_commands_train_and_evaluate_it(tmp_path: Path):
          str(other), "--cases", "equal", "--repeats", "1", "--max-steps", "40"],
     )  # fmt: skip
     assert result.exit_code != 0 and "no maxq-paper tables" in result.output
+
+
+def test_the_shipped_policy_carries_the_trained_paper_tables():
+    from server.policy_files import shipped_policy
+
+    policy = shipped_policy()
+    assert policy.maxq_tables().stored_values <= 4288  # the product's, untouched
+    paper = policy.tables["maxq-paper"]
+    assert isinstance(paper, PaperTables) and paper.stored_values == 93_379
+    assert any(np.any(t != 0) for t in paper.arrays().values()), "trained tables"
+    assert policy.meta["maxq-paper"]["trials"] == 200
