@@ -11,8 +11,8 @@ among those the rules allow (``reading.allowed_children``), epsilon-greedily on
   when D_E changes (NUR's direction-based exploration re-chosen at every step), or, serving
   VI, when the robot faces the candidate (the paper: "as soon as the victim location is
   reached, the NG subtask terminates").
-- Root chooses NUR or VI by learning; NUR ends when a new candidate appears, VI when none
-  is left.
+- Root chooses NUR or VI by learning; NUR ends when a new candidate appears (and, chosen
+  beside one, after one Navigate), VI when none is left.
 - Navigate's rewards are Table I's, computed here from what each move did
   (``reading.move_reward``); the controller's own move rewards (which score the planner's
   step) are not learned from. Tag, Exit and the operator's rewards are the controller's
@@ -140,6 +140,17 @@ class PaperMaxQAgent(LearningAgent):
         """Close the last leaf, end finished subtasks, descend to the next leaf."""
         r = self._read(s)
         self._close(r)
+        # NUR chosen beside a candidate runs one Navigate, then Root chooses again: Root's
+        # choice to explore on or to identify stays a choice, and no candidate is ignored
+        # for ever.
+        top_frame = self.stack[-1] if self.stack else None
+        if (
+            top_frame is not None
+            and top_frame.task is Task.EXPLORE
+            and top_frame.child is not None
+            and r.candidate is not None
+        ):
+            self._end_frames(len(self.stack) - 1, r)
         if not self.stack:
             self.stack.append(_Frame(Task.ROOT, False))
         top = self.stack[-1]
