@@ -59,8 +59,8 @@ def write_curves_png(path: Path, runs: list[TrainingRun], *, window: int = WINDO
         1, 2 if evaluated else 1, figsize=(13.5 if evaluated else 7.5, 4.4), dpi=120, squeeze=False
     )
     ax = axes[0][0]
-    colours = {"maxq": "#1f77b4", "flat": "#d62728"}
-    labels = {"maxq": "MAXQ", "flat": "flat Q-learning"}
+    colours = {"maxq": "#1f77b4", "flat": "#d62728", "maxq-paper": "#2ca02c"}
+    labels = {"maxq": "MAXQ", "flat": "flat Q-learning", "maxq-paper": "MAXQ, paper's state"}
     for run in runs:
         rewards = [r.reward for r in run.records]
         trials = range(1, len(rewards) + 1)

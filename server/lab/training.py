@@ -21,6 +21,7 @@ convergence off it.
 from __future__ import annotations
 
 import copy
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
@@ -33,6 +34,15 @@ from server.deliberation.controller import Controller
 from server.deliberation.decisions import Mode
 from server.deliberation.maxq.agent import MaxQAgent
 from server.deliberation.maxq.learner import DecaySchedule, MaxQTables
+from server.deliberation.maxq_paper import (
+    PaperMaxQAgent,
+    PaperPicker,
+    PaperTables,
+    bind,
+    evaluation_agent,
+    paper_schedule,
+)
+from server.deliberation.targeting import DirectionPicker, TargetPicker
 from server.deliberation.training_rules import TrainingRules
 from server.lab.episode import EpisodeResult, run_episode
 from server.lab.operators import OracleOperator, SceneJudge
@@ -51,7 +61,7 @@ __all__ = [
     "train",
 ]
 
-Learner = Literal["maxq", "flat"]
+Learner = Literal["maxq", "flat", "maxq-paper"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,7 +155,7 @@ class TrainingRun:
     """A learner's tables and curves."""
 
     learner: str
-    tables: MaxQTables | FlatQTable
+    tables: MaxQTables | FlatQTable | PaperTables
     records: list[TrialRecord]
     steps_done: int
     evaluations: list[EvaluationRecord] = field(default_factory=list)
@@ -186,12 +196,15 @@ def evaluation_checkpoints(trials: int, *, dense: int, every: int) -> list[int]:
 
 def _agent(
     learner: Learner,
-    tables: MaxQTables | FlatQTable,
+    tables: MaxQTables | FlatQTable | PaperTables,
     *,
     schedule: DecaySchedule | None,
     rng: np.random.Generator,
     learning: bool,
-) -> MaxQAgent | FlatQAgent:
+) -> MaxQAgent | FlatQAgent | PaperMaxQAgent:
+    if learner == "maxq-paper":
+        assert isinstance(tables, PaperTables)
+        return PaperMaxQAgent(tables, schedule=schedule, rng=rng, learning=learning)
     if learner == "maxq":
         assert isinstance(tables, MaxQTables)
         return MaxQAgent(tables, schedule=schedule, rng=rng, learning=learning)
@@ -209,14 +222,19 @@ def train(
     """Train one learner for ``config.trials`` trials, evaluating its greedy policy at the
     checkpoints of ``config`` (see the module docstring)."""
     rng = np.random.default_rng(config.seed)
-    tables: MaxQTables | FlatQTable
+    tables: MaxQTables | FlatQTable | PaperTables
     if learner == "maxq":
         tables = MaxQTables(gamma=config.gamma)
     elif learner == "flat":
         tables = FlatQTable(gamma=config.gamma)
+    elif learner == "maxq-paper":
+        tables = PaperTables(gamma=config.gamma)
     else:
-        raise ValueError(f"learner = {learner!r}: expected 'maxq' or 'flat'")
-    agent = _agent(learner, tables, schedule=config.schedule, rng=rng, learning=True)
+        raise ValueError(f"learner = {learner!r}: expected 'maxq', 'flat' or 'maxq-paper'")
+    schedule = config.schedule
+    if learner == "maxq-paper" and schedule == DecaySchedule():
+        schedule = paper_schedule(config.trials, config.max_steps)  # see its docstring
+    agent = _agent(learner, tables, schedule=schedule, rng=rng, learning=True)
     held_out = [
         generate_scene(config.width, config.height, seed=eval_scene_seed(config.seed, i))
         for i in range(config.eval_scenes)
@@ -263,7 +281,7 @@ def train(
 
 def evaluate(
     learner: Learner,
-    tables: MaxQTables | FlatQTable,
+    tables: MaxQTables | FlatQTable | PaperTables,
     scenes: list[Scene],
     config: TrainingConfig,
     *,
@@ -285,7 +303,13 @@ def evaluate(
     frozen = copy.deepcopy(tables)
     results: list[EpisodeResult] = []
     for i, scene in enumerate(scenes):
-        agent = _agent(learner, frozen, schedule=None, rng=np.random.default_rng(i), learning=False)
+        agent: Brain
+        if isinstance(frozen, PaperTables):
+            agent = evaluation_agent(frozen, i)  # learns on, from its own copy
+        else:
+            agent = _agent(
+                learner, frozen, schedule=None, rng=np.random.default_rng(i), learning=False
+            )
         start = i % len(scene.starts)
         results.append(run_trial(scene, start, agent, config, seed=i, refuse_early_exit=False))
     n = len(results)
@@ -317,7 +341,10 @@ def run_trial(
     """One training trial: semi-autonomous, unshielded, judged by the scene's truth
     (``refuse_early_exit=False``: an evaluation run, where an exit ends it). Prompts are
     answered by the ``OracleOperator``, named here so that the shipped tables reproduce
-    (they were trained so); ``evaluate`` uses the fallible ``ConsoleOperator``."""
+    (they were trained so); ``evaluate`` uses the fallible ``ConsoleOperator``. A
+    ``maxq-paper`` agent gets its ``PaperPicker`` and is bound to the controller."""
+    paper = isinstance(agent, PaperMaxQAgent)
+    picker: TargetPicker = PaperPicker() if paper else DirectionPicker()
     controller = Controller(
         scene.width,
         scene.height,
@@ -326,8 +353,10 @@ def run_trial(
         mode=Mode.SEMI_AUTO,
         rules=TrainingRules(SceneJudge(scene), shield=False, refuse_early_exit=refuse_early_exit),
         seed=seed,
+        picker=picker,
     )
-    return run_episode(
+    bind(agent, controller)
+    result = run_episode(
         scene,
         start,
         controller,
@@ -336,3 +365,7 @@ def run_trial(
         points=False,
         operator=OracleOperator(scene),
     )
+    if isinstance(agent, PaperMaxQAgent):
+        # Its curve shows what it learns from: Table I's rewards for its own moves.
+        return dataclasses.replace(result, reward=agent.run_reward)
+    return result
