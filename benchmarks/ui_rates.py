@@ -21,6 +21,7 @@ import argparse
 import asyncio
 import json
 import os
+import secrets
 import socket
 import subprocess
 import sys
@@ -38,7 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import report
 
 ROOT = Path(__file__).resolve().parents[1]
-TOKENS = {"operator": "bench-op", "observer": "bench-obs", "experimenter": "bench-exp"}
+TOKENS = {role: secrets.token_urlsafe(24) for role in ("operator", "observer", "experimenter")}
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking"]
 MAP_NODES = ("/grid", "/robot", "/trail", "/points", "/victims", "/direction", "/utility")
 WATCH_IMAGES = r"""
@@ -125,9 +126,13 @@ def measure(seconds: float, speed: str) -> dict[str, Any]:
         text=True,
     )
     assert server.stdout is not None
+    said = []
     for line in server.stdout:
+        said.append(line)
         if line.startswith("ready"):
             break
+    else:
+        raise SystemExit("hri-console serve stopped before it was ready:\n" + "".join(said))
     threading.Thread(target=server.stdout.read, daemon=True).start()
     stop = threading.Event()
     answering = threading.Thread(target=lambda: asyncio.run(operator(http_port, stop)))
