@@ -3,7 +3,7 @@
 ``hri-console replay ID`` (and the landing page's Replay entry) start one. It is the live
 console's front (viser behind the same gate: ``Host`` check, tokens, TLS, frame caps) and
 the live console's picture (a ``ConsoleMirror`` shown by the live console's own rendering,
-``hri_web.session.TabView``), fed not by a runtime's bus but by a player thread that reads
+``hri_web.tab_view.TabView``), fed not by a runtime's bus but by a player thread that reads
 the recording (``server.recording.replay.ReplaySource``):
 
 - playing, each turn it folds the events published between the last position and the

@@ -19,7 +19,7 @@ from hri_web.access import TokenGate, address_of_connection, token_of_connection
 from hri_web.mirror import Changes
 from hri_web.panels.control import ControlPanel
 from hri_web.replay_panel import TimelinePanel
-from hri_web.session import TabView, TabViews
+from hri_web.tab_view import TabView, TabViews
 from server.control import Role
 
 if TYPE_CHECKING:
