@@ -3,6 +3,7 @@ unit cube the grid is drawn with, and the legend (``hri_web.panels.map`` draws w
 
 from __future__ import annotations
 
+import html
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,7 +72,7 @@ def legend_html() -> str:
     rows = "".join(
         f'<div style="display:flex;align-items:center;gap:6px;margin:1px 0">'
         f"{_swatch(f'border-radius:3px;background:rgb{style.color};border:1px solid #888')}"
-        f"<span>{style.label}</span></div>"
+        f"<span>{html.escape(style.label)}</span></div>"
         for style in CATEGORY_STYLE.values()
     )
     markers = (
@@ -84,7 +85,7 @@ def legend_html() -> str:
     )
     extra = "".join(
         f'<div style="display:flex;align-items:center;gap:6px;margin:1px 0">{_swatch(css)}'
-        f"<span>{text}</span></div>"
+        f"<span>{html.escape(text)}</span></div>"
         for css, text in markers
     )
     return f'<div id="map-legend" style="font-size:12px">{rows}{extra}</div>'
