@@ -32,6 +32,7 @@ from server.api.routes import (
     status,
     studies,
     trial,
+    waypoint,
 )
 from server.api.routes._errors import HOST_REFUSED, ErrorOut
 from server.errors import (
@@ -189,6 +190,7 @@ def create_app(
         studies,
         trial,
         protocol,
+        waypoint,
     ):
         app.include_router(router.router, prefix="/api")
     app.include_router(docs.router)

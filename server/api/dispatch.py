@@ -81,4 +81,8 @@ async def dispatch(runtime: Runtime, client: Client, message: Any) -> BaseModel 
         await runtime.trials.start(client)
     elif kind == "end_trial":
         await runtime.trials.end(client)
+    elif kind == "set_waypoint":
+        await runtime.waypoints.set(client, (message.cell[0], message.cell[1]))
+    elif kind == "clear_waypoint":
+        await runtime.waypoints.clear(client)
     return None

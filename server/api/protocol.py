@@ -20,6 +20,7 @@ from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Fie
 from robot_bridge.types import Action, Pose
 from server.api.trial_models import TrialModel, trial_model
 from server.control import Role
+from server.deliberation.ahead import AheadLevel
 from server.deliberation.cells import CellBelief
 from server.deliberation.decisions import Mode, Prompt, PromptKind, PromptResponse
 from server.driving import DrivingState
@@ -41,6 +42,7 @@ __all__ = [
     "ClientMessage",
     "Count",
     "EventTexts",
+    "MapIndex",
     "Number",
     "ServerMessage",
     "encode_event",
@@ -210,6 +212,26 @@ class EndTrial(_Request):
     type: Literal["end_trial"]
 
 
+MapIndex = Annotated[int, Field(ge=0, le=100_000), BeforeValidator(_not_bool)]
+"""A column or row of the map (whether it is inside this map is the runtime's check)."""
+
+
+class SetWaypoint(_Request):
+    """Send the robot to the known cell ``cell`` [x, y] next (the console's map click).
+    Needs control (or the experimenter role); refused ``waypoint_refused`` (not reachable,
+    not mapped yet, outside the map, the robot is there) or ``operator_drives``."""
+
+    type: Literal["set_waypoint"]
+    cell: tuple[MapIndex, MapIndex]
+
+
+class ClearWaypoint(_Request):
+    """Forget the waypoint: the robot goes on exploring by itself. Needs control (or the
+    experimenter role); with no waypoint it does nothing."""
+
+    type: Literal["clear_waypoint"]
+
+
 class Ping(_Request):
     """Keep the link alive (the driving client: at least every 200 ms while a step runs)."""
 
@@ -232,6 +254,8 @@ ClientMessage = Annotated[
     | ConfirmReconnect
     | StartTrial
     | EndTrial
+    | SetWaypoint
+    | ClearWaypoint
     | Ping,
     Field(discriminator="type"),
 ]
@@ -330,8 +354,9 @@ class State(_Message):
     waypoint: tuple[int, int] | None = Field(
         None, description="The operator's waypoint the robot drives to next (null: none)."
     )
-    ahead: Literal["clear", "caution", "blocked"] = Field(
-        "clear", description="The way ahead: blocked means a forward move would collide."
+    ahead: AheadLevel = Field(
+        AheadLevel.CLEAR,
+        description="The way ahead: blocked means a forward move would collide.",
     )
     ahead_reason: str = Field("", description="Why, in plain words (show it as text).")
 
@@ -531,7 +556,7 @@ def state_message(event: Event, body: StateSnapshot, client_label: str | None) -
         estop_by=body.estop_by,
         takeover_resolved=body.takeover_resolved,
         waypoint=body.waypoint,
-        ahead=body.ahead,  # type: ignore[arg-type]
+        ahead=AheadLevel(body.ahead),
         ahead_reason=body.ahead_reason,
     )
 

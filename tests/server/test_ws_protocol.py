@@ -341,6 +341,8 @@ def test_the_schema_covers_every_client_message_type() -> None:
         "confirm_reconnect",
         "start_trial",
         "end_trial",
+        "set_waypoint",
+        "clear_waypoint",
         "ping",
     }
 

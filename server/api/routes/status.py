@@ -12,7 +12,10 @@ from pydantic import BaseModel, Field
 from server.api.deps import AnyRole, RuntimeDep
 from server.api.protocol import FaultModel, PoseModel
 from server.api.routes._errors import responses
+from server.api.routes.waypoint import Cell
+from server.deliberation.ahead import AheadLevel
 from server.runtime import Runtime
+from server.trial import TrialState
 
 if TYPE_CHECKING:  # the recorder imports the wire protocol from this package
     from server.recording import Recorder
@@ -95,6 +98,16 @@ class StatusOut(BaseModel):
     recording: RecordingOut | None = Field(
         description="The recorder's state; null when this console records nothing."
     )
+    trial_state: TrialState = Field(
+        description="The trial: waiting_for_start (nothing moves), running, ended."
+    )
+    ahead: AheadLevel = Field(
+        description="The way ahead: blocked means a forward move would collide."
+    )
+    ahead_reason: str = Field(description="Why, in plain words (show it as text).")
+    waypoint: Cell | None = Field(
+        description="The operator's waypoint [x, y] the robot drives to next (null: none)."
+    )
 
 
 @router.get("/status", responses=responses(401))
@@ -131,4 +144,8 @@ async def get_status(request: Request, runtime: RuntimeDep, _caller: AnyRole) ->
         clients=len(runtime.clients),
         viser_port=runtime.viser_port,
         recording=None if recorder is None else RecordingOut(**asdict(recorder.status())),
+        trial_state=runtime.trials.status().state,
+        ahead=AheadLevel(snap.ahead),
+        ahead_reason=snap.ahead_reason,
+        waypoint=None if snap.waypoint is None else list(snap.waypoint),
     )
