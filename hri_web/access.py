@@ -29,6 +29,7 @@ __all__ = [
     "address_of_connection",
     "console_url",
     "console_urls",
+    "path_of_connection",
     "token_of_connection",
 ]
 
@@ -77,6 +78,13 @@ def token_of_connection(server: viser.ViserServer, client: viser.ClientHandle) -
         return None
     values = parse_qs(urlsplit(path).query).get("token")
     return values[0] if values else None
+
+
+def path_of_connection(server: viser.ViserServer, client: viser.ClientHandle) -> str | None:
+    """The path ``client``'s WebSocket opened (viser's page opens it on its own path: ``/``,
+    or ``/view`` for the view-only console), if known."""
+    path = getattr(_handshake(server, client), "path", None)
+    return path if isinstance(path, str) else None
 
 
 def address_of_connection(server: viser.ViserServer, client: viser.ClientHandle) -> str:

@@ -19,6 +19,7 @@ from fastapi.responses import HTMLResponse, Response
 
 from hri_web import replay_pages, study_pages
 from hri_web.access import console_url
+from hri_web.viser_page import VIEW_PATH
 from server.api.gate import forget_token, login_redirect, page_visitor
 from server.api.headers import page_policy
 from server.settings import Settings
@@ -112,7 +113,9 @@ async def teleop_page(request: Request) -> Response:
     viser_port = getattr(runtime, "viser_port", None)
     console = None
     if viser_port and visitor.token:  # the cookie lets the frame in
-        console = console_url(request.url.hostname or "127.0.0.1", viser_port, tls=settings.tls)
+        # The view-only console (``/view``): the page drives, the frame only shows.
+        base = console_url(request.url.hostname or "127.0.0.1", viser_port, tls=settings.tls)
+        console = base + VIEW_PATH.lstrip("/")
     config = {
         "viserPort": viser_port,
         "deadmanMs": round(settings.deadman_s * 1000),

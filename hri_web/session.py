@@ -23,10 +23,16 @@ from typing import TYPE_CHECKING, Any
 import viser
 from viser._messages import RunJavascriptMessage
 
-from hri_web.access import TokenGate, address_of_connection, token_of_connection
+from hri_web.access import (
+    TokenGate,
+    address_of_connection,
+    path_of_connection,
+    token_of_connection,
+)
 from hri_web.keepalive import KEEPALIVE_JS, KEEPALIVE_PATH
 from hri_web.panels.control import ControlPanel
 from hri_web.tab_view import TabView, TabViews
+from hri_web.viser_page import is_view_path
 from robot_bridge.types import Action
 from server.control import Client, Role
 from server.deliberation.decisions import Mode, PromptResponse
@@ -40,6 +46,9 @@ __all__ = ["ConsoleSession"]
 
 log = logging.getLogger(__name__)
 
+VIEW_NAME = "3-D view"
+"""The runtime's name for a view-only tab (``Observer`` rights, whatever its token)."""
+
 
 class ConsoleSession(TabView):
     """One browser tab (see the module's docstring)."""
@@ -51,6 +60,8 @@ class ConsoleSession(TabView):
         self.runtime_client: Client | None = None
         self.nonce = secrets.token_urlsafe(16)
         """Names this tab's keep-alives (the gate hears them)."""
+        self.view_only = is_view_path(path_of_connection(console.server, client))
+        """Opened as ``/view`` (the teleop page embeds it): a view that drives nothing."""
         token = token_of_connection(console.server, client)
         role = console.door.tokens.role_of(token) if token else None
         self.gate: TokenGate | None = None
@@ -59,7 +70,12 @@ class ConsoleSession(TabView):
         else:
             address = address_of_connection(console.server, client)
             self.gate = TokenGate(
-                client, console.door, address, self.admit, wrong=token is not None, ask_name=True
+                client,
+                console.door,
+                address,
+                self.admit,
+                wrong=token is not None,
+                ask_name=not self.view_only,
             )
 
     @property
@@ -69,30 +85,42 @@ class ConsoleSession(TabView):
 
     def admit(self, role: Role, name: str | None = None) -> None:
         """Let the tab in with ``role`` (and the ``name`` typed at the token prompt): a
-        runtime client, its views, the whole picture."""
+        runtime client, its views, the whole picture. A view-only tab is an observer
+        whatever its token (``VIEW_NAME``): it never holds nor asks for control, answers
+        nothing, and shows no control panel."""
         runtime = self.console.runtime
+        if self.view_only:
+            role, name = Role.OBSERVER, VIEW_NAME
 
         async def connect() -> Client:
-            return runtime.connect(name, role, keepalive=True, video=True)
+            return runtime.connect(name, role, keepalive=not self.view_only, video=True)
 
         self.role = role
         self.runtime_client = self.console.commands.call(connect)
-        self.console.register_keepalive(self)
-        every_ms = max(50, round(runtime.config.keepalive_s * 1000))
-        source = KEEPALIVE_JS % {
-            "nonce": json.dumps(self.nonce),
-            "every_ms": every_ms,
-            "path": KEEPALIVE_PATH,
-        }
-        # viser has no public call for this; its GUI sends the same message for plotly.
-        self.client._websock_connection.queue_message(RunJavascriptMessage(source=source))
+        if not self.view_only:  # a tab that may drive must be heard while it lives
+            self.console.register_keepalive(self)
+            every_ms = max(50, round(runtime.config.keepalive_s * 1000))
+            source = KEEPALIVE_JS % {
+                "nonce": json.dumps(self.nonce),
+                "every_ms": every_ms,
+                "path": KEEPALIVE_PATH,
+            }
+            # viser has no public call for this; its GUI sends the same message for plotly.
+            self.client._websock_connection.queue_message(RunJavascriptMessage(source=source))
+        controls = self._no_controls if self.view_only else self._controls
         with self.lock:
             if self.closed:
                 return
             with self.client.atomic():
-                self.views = TabViews(self, role, runtime.map_spec, self._controls)
+                self.views = TabViews(
+                    self, role, runtime.map_spec, controls, view_only=self.view_only
+                )
                 self._render(self.console.mirror.whole(), first=True)
-        log.info("viser tab %s let in", self.label)
+        log.info("viser tab %s let in%s", self.label, " (view only)" if self.view_only else "")
+
+    @staticmethod
+    def _no_controls(_gui: viser.GuiApi) -> None:
+        return None
 
     def _controls(self, gui: viser.GuiApi) -> ControlPanel:
         assert self.role is not None

@@ -31,12 +31,16 @@ from server.events import StateSnapshot
 if TYPE_CHECKING:
     from hri_web.console import ConsoleRates
 
-__all__ = ["TabView", "TabViews"]
+__all__ = ["VIEW_ONLY_TEXT", "TabView", "TabViews"]
+
+VIEW_ONLY_TEXT = "**View only**: drive, answer and stop from the page around this view."
+"""What a view-only tab (``/view``, embedded in the teleop page) says in place of who it is."""
 
 
 class TabViews:
     """Everything one admitted tab shows; ``controls`` puts the panel that commands the
-    robot in its place (the live console's; a replay has a timeline there instead)."""
+    robot in its place (the live console's; a replay has a timeline there instead). A
+    ``view_only`` tab (embedded in a page that drives) shows no driving banner of its own."""
 
     def __init__(
         self,
@@ -44,6 +48,8 @@ class TabViews:
         role: Role,
         scene: MapSpec,
         controls: Callable[[viser.GuiApi], ControlPanel | None],
+        *,
+        view_only: bool = False,
     ) -> None:
         client, rates = tab.client, tab.rates
         gui = client.gui
@@ -51,7 +57,7 @@ class TabViews:
         gui.main_panel.set_width(rates.panel_width)
         # Who drives, first of all (red while the e-stop is latched), then a robot fault or
         # a reconnect.
-        self.driving = DrivingBanner(gui)
+        self.driving = DrivingBanner(gui, shown=not view_only)
         self.alert = AlertPanel(gui, tab, may_answer=role.may_drive)
         # Then the trial: why the robot stands still before Start, and the summary after End.
         self.trial = TrialPanel(gui, tab, may_run=role.may_drive, order=0.5)
@@ -59,7 +65,10 @@ class TabViews:
             gui, tab.answer, may_answer=role.may_drive, notify=tab.notify, run_js=tab.run_js
         )
         self.ahead = AheadPanel(gui, order=0.7)
-        gui.add_markdown(f"You are **{markdown_text(tab.label)}**")
+        if view_only:
+            gui.add_markdown(VIEW_ONLY_TEXT)
+        else:
+            gui.add_markdown(f"You are **{markdown_text(tab.label)}**")
         self.control = controls(gui)
         with gui.add_folder("Status", order=2):
             self.status = StatusPanel(gui)

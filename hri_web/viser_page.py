@@ -20,7 +20,18 @@ from server.api.cookies import cookie_header, cookie_token, url_without_token
 from server.api.gate import FrontDoor
 from server.errors import AuthError, TooManyAttemptsError
 
-__all__ = ["ViserPage"]
+__all__ = ["PAGE_PATHS", "VIEW_PATH", "ViserPage", "is_view_path"]
+
+VIEW_PATH = "/view"
+"""The console as a view only (the teleop page embeds it): its tab drives nothing, answers
+nothing and never asks for control. viser's page opens its WebSocket on the page's own path,
+so the session hears which of the two was opened (``is_view_path``)."""
+PAGE_PATHS = ("/", "/index.html", VIEW_PATH, VIEW_PATH + "/")
+
+
+def is_view_path(path: str | None) -> bool:
+    """Whether a page or WebSocket request's ``path`` is the view-only console's."""
+    return path is not None and urlsplit(path).path.rstrip("/") == VIEW_PATH
 
 
 def _index_html() -> bytes:
@@ -39,7 +50,7 @@ class ViserPage:
     def serve(self, request: Request, address: str, *, secure: bool) -> Response:
         """The answer to a plain ``GET`` from ``address`` (``secure``: over HTTPS)."""
         parts = urlsplit(request.path)
-        if parts.path not in ("/", "/index.html"):
+        if parts.path not in PAGE_PATHS:
             return response(http.HTTPStatus.NOT_FOUND, b"not found", {"Content-Type": "text/plain"})
         token = query_token(request.path)
         presented = token or cookie_token(request.headers.get("Cookie"))

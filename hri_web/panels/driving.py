@@ -149,11 +149,17 @@ def banner_html(banner: Banner | None) -> str:
 class DrivingBanner:
     """The banner of one tab, re-sent only when it changes."""
 
-    def __init__(self, gui: viser.GuiApi, *, order: float = DRIVING_ORDER) -> None:
+    def __init__(
+        self, gui: viser.GuiApi, *, order: float = DRIVING_ORDER, shown: bool = True
+    ) -> None:
+        self.shown = shown
+        """False in a view-only tab: the page around it shows who drives, as it sees it."""
         self.view = gui.add_html("", order=order, visible=False)
 
     def apply(self, snapshot: StateSnapshot | None, you: str) -> None:
         """Show who drives for ``snapshot`` as the client ``you`` sees it."""
+        if not self.shown:
+            return
         text = banner_html(banner_of(snapshot, you))
         if text != self.view.content:
             self.view.content = text

@@ -45,6 +45,10 @@ class Served:
         """The viser console's URL, logged in with ``token`` (or not)."""
         return console_url("127.0.0.1", self.viser_port, token)
 
+    def view(self) -> str:
+        """The view-only console (``/view``) the teleop page frames (its cookie lets it in)."""
+        return self.console(None) + "view"
+
     def page(self, path: str) -> str:
         """A page of the FastAPI app."""
         return f"http://127.0.0.1:{self.http_port}{path}"

@@ -58,7 +58,7 @@ def take_control(page: Page, served: Served) -> None:
         except AssertionError:
             continue
     expect(page.locator("#status")).to_contain_text("— you", timeout=1_000)
-    expect(page.locator("#console")).to_have_attribute("src", served.console(None))
+    expect(page.locator("#console")).to_have_attribute("src", served.view())
 
 
 def test_the_landing_page_links_everything_and_says_what_the_token_allows(
