@@ -13,6 +13,7 @@ from playwright.sync_api import Page, expect
 
 from hri_web.session import VIEW_NAME
 from hri_web.tab_view import VIEW_ONLY_TEXT
+from hri_web.viser_page import is_view_path
 from server.control import Role
 from server.deliberation.decisions import Mode
 from tests.hri_web.conftest import OPERATOR, shot, wait_for
@@ -66,3 +67,10 @@ def test_the_teleop_page_shows_one_take_control_and_drives_from_semi_auto(
     expect(frame.get_by_role("button", name=TAKE)).to_have_count(0)
     expect(page.get_by_role("button", name=TAKE)).to_have_count(1)
     shot(page, "teleop-page-driving-with-view")
+
+
+def test_only_the_view_path_opens_a_view_only_tab() -> None:
+    for path in ("/view", "/view/", "/view?token=abc", "/view/?x=1"):
+        assert is_view_path(path), path
+    for path in (None, "/", "/index.html", "/?view=1", "/viewer", "/hri-keepalive", "/x/view"):
+        assert not is_view_path(path), path
