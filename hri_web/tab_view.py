@@ -62,7 +62,12 @@ class TabViews:
         # Then the trial: why the robot stands still before Start, and the summary after End.
         self.trial = TrialPanel(gui, tab, may_run=role.may_drive, order=0.5)
         self.prompt = PromptPanel(
-            gui, tab.answer, may_answer=role.may_drive, notify=tab.notify, run_js=tab.run_js
+            gui,
+            tab.answer,
+            may_answer=role.may_drive,
+            notify=tab.notify,
+            run_js=tab.run_js,
+            buttons=not view_only,
         )
         self.ahead = AheadPanel(gui, order=0.7)
         if view_only:

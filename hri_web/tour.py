@@ -379,7 +379,9 @@ def walk_at(
     with sync_playwright() as driver:
         browser = driver.chromium.launch(executable_path=CHROMIUM, args=list(CHROMIUM_ARGS))
         try:
-            page = browser.new_page(viewport={"width": width, "height": height})
+            # A context of its own: the teleop page opens as a second tab of it.
+            context = browser.new_context(viewport={"width": width, "height": height})
+            page = context.new_page()
 
             def shoot(name: str, page: Page = page) -> None:
                 path = out / f"tour-{name}-{width}x{height}.png"

@@ -75,10 +75,14 @@ class PromptPanel:
         may_answer: bool,
         notify: Callable[[str, str, str], Any] | None = None,
         run_js: Callable[[str], None] | None = None,
+        buttons: bool = True,
     ) -> None:
         self.gui = gui
         self.answer = answer
         self.may_answer = may_answer
+        self.buttons = buttons
+        """False in a view-only tab: the page around it answers, so no answers here at all
+        (not even disabled ones: a second "Take control" is what confused operators)."""
         self.notify = notify or (lambda _t, _b, _c: None)
         self.run_js = run_js
         self.prompt: Prompt | None = None
@@ -186,6 +190,8 @@ class PromptPanel:
                 self._elements.append(image)
 
     def _button(self, label: str, response: str, color: str, hint: str | None) -> None:
+        if not self.buttons:
+            return
         button = self.gui.add_button(
             label,
             color=color,  # type: ignore[arg-type]

@@ -15,7 +15,7 @@ from hri_web.session import VIEW_NAME
 from hri_web.tab_view import VIEW_ONLY_TEXT
 from hri_web.viser_page import is_view_path
 from server.control import Role
-from server.deliberation.decisions import Mode
+from server.deliberation.decisions import Mode, Prompt, PromptKind
 from tests.hri_web.conftest import OPERATOR, shot, wait_for
 from tests.server.console_helpers import make_console
 
@@ -67,6 +67,23 @@ def test_the_teleop_page_shows_one_take_control_and_drives_from_semi_auto(
     expect(frame.get_by_role("button", name=TAKE)).to_have_count(0)
     expect(page.get_by_role("button", name=TAKE)).to_have_count(1)
     shot(page, "teleop-page-driving-with-view")
+
+
+def test_the_view_shows_a_takeover_question_without_any_answer(
+    page: Page, in_process_factory: Any
+) -> None:
+    console = make_console(
+        mode=Mode.SEMI_AUTO, script=[Prompt(4, PromptKind.TAKEOVER, "stuck: three moves failed")]
+    )
+    served = in_process_factory(console)
+    page.goto(served.view() + f"?token={OPERATOR}")  # the link sets the cookie, then /view
+    expect(page.get_by_text("The robot is stuck: take control?")).to_be_visible(timeout=SLOW_MS)
+    assert page.url.startswith(served.view()) and "token=" not in page.url
+    expect(page.get_by_text("View only")).to_be_visible()
+    expect(page.get_by_role("button", name=TAKE)).to_have_count(0)
+    expect(page.get_by_role("button", name="Let the robot retry")).to_have_count(0)
+    assert console.runtime.open_prompt is not None and console.runtime.control.holder is None
+    shot(page, "view-only-takeover")
 
 
 def test_only_the_view_path_opens_a_view_only_tab() -> None:
