@@ -112,3 +112,17 @@ def test_the_robots_mind_models_the_world_without_the_simulator():
     for path in sorted((ROOT / "server" / "deliberation").rglob("*.py")):
         for name in imports(path):
             assert layer_of(name) != "sim", f"{path} imports {name}"
+
+
+# The wire-protocol types and the scene generator are long by nature (issue 12).
+LONG_BY_NATURE = {"server/api/protocol.py", "robot_bridge/serial/messages.py", "sim/generator.py"}
+
+
+@pytest.mark.parametrize("package", ["sim", "robot_bridge", "server", "hri_web"])
+def test_no_module_is_over_400_lines(package: str):
+    for path in sorted((ROOT / package).rglob("*.py")):
+        name = path.relative_to(ROOT).as_posix()
+        if name in LONG_BY_NATURE:
+            continue
+        lines = len(path.read_text(encoding="utf-8").splitlines())
+        assert lines <= 400, f"{name} has {lines} lines: split it along a concept"
