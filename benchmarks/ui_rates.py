@@ -10,7 +10,10 @@ page), map updates per second (WebSocket frames that change the 3-D map: grid ti
 robot, trail, cloud, victims, direction; decoded from viser's wire format) and grid-tile
 updates among them, and bytes per second received by the tab. Baseline, measured in the
 same run: the robot's moves per second (``/api/status``), how much there was to show.
-Targets: ≥ 10 camera frames/s, ≥ 5 map updates/s, ≤ 2 MB/s per client.
+Targets: ≥ 10 camera frames/s, ≥ 5 map updates/s, ≤ 2 MB/s per client. Where the time
+goes: the CPU the console's server process and each kind of Chromium process (browser,
+renderer: the page's scripts and layout; gpu: software WebGL, the 3-D view's drawing) used
+over the same window, as a share of one core, and how busy the whole machine was.
 
     python benchmarks/ui_rates.py [--seconds 30] [--speed 4|max] [--json PATH]
 """
@@ -171,10 +174,13 @@ def measure(seconds: float, speed: str) -> dict[str, Any]:
                 headers={"Authorization": f"Bearer {TOKENS['experimenter']}"},
             ).json()
             moves_before = status["counts"]["moves"]
+            split = CpuSplit(server.pid)
+            split.start()
             counting.set()
             started = time.monotonic()
             page.wait_for_timeout(seconds * 1000)  # the page's events are handled meanwhile
             counting.clear()
+            cpu = split.stop()
             elapsed = time.monotonic() - started
             changes = page.evaluate("window.__srcChanges")
             status = httpx.get(
@@ -200,7 +206,71 @@ def measure(seconds: float, speed: str) -> dict[str, Any]:
         "bytes_per_s": counts["bytes"] / elapsed,
         "ws_frames_per_s": counts["frames"] / elapsed,
         "robot_moves_per_s": moves / elapsed,
+        "cpu": cpu,
     }
+
+
+def _ticks(pid: int) -> int:
+    """User + system CPU ticks of process ``pid`` (all its threads) so far; 0 once gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0
+    return int(fields[11]) + int(fields[12])
+
+
+def _chromium_kinds() -> dict[int, str]:
+    """Chromium's processes now, by pid: ``browser``, ``renderer`` (the page's scripts and
+    layout), ``gpu`` (software WebGL: the 3-D view's drawing) or ``other``."""
+    kinds = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            args = (entry / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if not args or b"chromium" not in args[0]:
+            continue
+        kind = next((a.split(b"=", 1)[1].decode() for a in args if a.startswith(b"--type=")), "")
+        kinds[int(entry.name)] = {"": "browser", "renderer": "renderer", "gpu-process": "gpu"}.get(
+            kind, "other"
+        )
+    return kinds
+
+
+def _machine_busy() -> tuple[int, int]:
+    """(busy, total) CPU ticks of the whole machine so far (``/proc/stat``)."""
+    values = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    idle = values[3] + values[4]
+    return sum(values) - idle, sum(values)
+
+
+class CpuSplit:
+    """Where the CPU goes between ``start`` and ``stop``: the console's server process and
+    each kind of Chromium process, as a share of one core, and the machine's busy share."""
+
+    def __init__(self, server_pid: int) -> None:
+        self.server_pid = server_pid
+        self.hz = os.sysconf("SC_CLK_TCK")
+
+    def start(self) -> None:
+        self.kinds = _chromium_kinds()
+        self.before = {pid: _ticks(pid) for pid in [self.server_pid, *self.kinds]}
+        self.machine = _machine_busy()
+        self.started = time.monotonic()
+
+    def stop(self) -> dict[str, float]:
+        seconds = time.monotonic() - self.started
+        used = {pid: _ticks(pid) - ticks for pid, ticks in self.before.items()}
+        share = {"server": used.pop(self.server_pid) / self.hz / seconds}
+        for pid, ticks in used.items():
+            kind = f"chromium_{self.kinds[pid]}"
+            share[kind] = share.get(kind, 0.0) + ticks / self.hz / seconds
+        busy, total = _machine_busy()
+        share["machine_busy"] = (busy - self.machine[0]) / max(1, total - self.machine[1])
+        share["cores"] = float(os.cpu_count() or 1)
+        return share
 
 
 def _rate(changes: dict[str, int], label: str, seconds: float) -> float:
@@ -227,6 +297,12 @@ def main() -> None:
         ("received by the tab", mb, "MB/s", "≤ 2"),
         ("robot moves (baseline)", figures["robot_moves_per_s"], "moves/s", "what there was"),
     ]
+    cpu = figures["cpu"]
+    for name in sorted(k for k in cpu if k.startswith(("server", "chromium"))):
+        rows.append((f"CPU: {name.replace('_', ' ')}", 100 * cpu[name], "% of a core", "where"))
+    rows.append(
+        ("CPU: whole machine busy", 100 * cpu["machine_busy"], "%", f"of {cpu['cores']:.0f} cores")
+    )
     report("ui_rates", rows, figures, baseline, args.json_path)
 
 
