@@ -11,10 +11,11 @@ on it. The runtime relies on it and checks nothing itself. ``victim_prompt``,
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
-from robot_bridge.types import Pose
+from robot_bridge.types import Heading, Pose
 from server.deliberation.decisions import Prompt, PromptKind, PromptResponse
 from server.deliberation.errors import (
     InvalidAnswerError,
@@ -199,15 +200,21 @@ def takeover_prompt(prompt_id: int, stuck: int, pose: Pose | None) -> Prompt:
 def direction_prompt(
     prompt_id: int, utility: ExplorationUtility | None, pose: Pose | None
 ) -> Prompt:
-    """Which way to search? With the region utilities u_j (eq. 7) the robot weighed."""
-    utilities = (
-        ""
-        if utility is None
-        else ", ".join(f"{h.name} {u:.0f}" for h, u in utility.utilities.items())
-    )
+    """Which way to search? With the region utilities u_j (eq. 7) the robot weighed, each as
+    its share of the four in whole percent (they are only compared with one another)."""
+    utilities = "" if utility is None else _shares(list(utility.utilities.items()))
     return Prompt(
         prompt_id,
         PromptKind.DIRECTION,
         reason=f"which way to search? region utilities: {utilities}",
         cell=_cell(pose),
     )
+
+
+def _shares(pairs: list[tuple[Heading, float]]) -> str:
+    """``N 41%, E 22%, …``; the rounded numbers when the shares mean nothing (all zero, or a
+    negative or non-finite utility)."""
+    total = sum(u for _, u in pairs)
+    if total <= 0 or any(u < 0 or not math.isfinite(u) for _, u in pairs):
+        return ", ".join(f"{h.name} {u:.0f}" for h, u in pairs)
+    return ", ".join(f"{h.name} {round(100 * u / total)}%" for h, u in pairs)

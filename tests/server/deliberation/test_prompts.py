@@ -67,6 +67,12 @@ def test_the_direction_prompt_shows_the_region_utilities() -> None:
     )
     assert prompt.reason.startswith("which way to search? region utilities: N ")
     assert prompt.cell == (2, 2)
+    # Shares of the four in whole percent, not raw utilities (issue 15, point 5).
+    shares = [int(part.split()[1].rstrip("%")) for part in prompt.reason.split(": ")[1].split(", ")]
+    assert prompt.reason.count("%") == 4 and abs(sum(shares) - 100) <= 2
+    total = sum(utility.utilities.values())
+    north = round(100 * utility.utilities[next(iter(utility.utilities))] / total)
+    assert shares[0] == north
 
 
 def test_every_answer_is_checked_before_it_closes_the_prompt() -> None:
