@@ -122,10 +122,13 @@ def where_on_canvas(box: FloatRect, spec: MapSpec, cell: tuple[int, int]) -> tup
 
 
 def click_cell(page: Page, spec: MapSpec, cell: tuple[int, int]) -> None:
-    """Click the centre of ``cell`` on the tab's 3-D view."""
+    """Click the centre of ``cell`` on the tab's 3-D view (which nothing may cover there)."""
     box = canvas(page)
     u, v = where_on_canvas(box, spec, cell)
-    page.mouse.click(box["x"] + u * box["width"], box["y"] + v * box["height"])
+    x, y = box["x"] + u * box["width"], box["y"] + v * box["height"]
+    covering = page.evaluate("([x, y]) => document.elementFromPoint(x, y)?.outerHTML", [x, y])
+    assert canvas_at(page, x, y), f"cell {cell} at ({x:.0f}, {y:.0f}) is under {covering!r:.200}"
+    page.mouse.click(x, y)
 
 
 def test_a_click_on_a_known_cell_sends_the_robot_there(
@@ -165,8 +168,11 @@ def check_waypoint_clicks(page: Page, in_process_factory: Any) -> None:
     expect(button(page, PICK)).to_be_visible(timeout=SLOW_MS)  # one click, one pick
     assert runtime.waypoints.cell is None
 
-    goal = wait_for("a known cell a few steps away", lambda: far_known_cell(runtime, page), 30)
+    # Pick first, then choose the cell: whatever the pick shows (a hint, a notification) is
+    # on the page by then, and far_known_cell leaves out every cell something covers.
     button(page, PICK).click()
+    expect(button(page, CANCEL)).to_be_visible(timeout=SLOW_MS)
+    goal = wait_for("a known cell a few steps away", lambda: far_known_cell(runtime, page), 30)
     click_cell(page, spec, goal)
     wait_for(
         f"the waypoint {goal} to be set",

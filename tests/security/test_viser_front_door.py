@@ -164,10 +164,10 @@ def test_the_landing_pages_login_lets_the_console_in_with_no_token_in_any_url(
     expect(button(page, "E-STOP")).to_be_visible(timeout=LOAD_MS)
     expect(button(page, "Take control")).to_be_visible()  # the operator's, from the cookie
     assert OPERATOR not in page.url
-    # The teleop page frames the console the same way.
+    # The teleop page frames the console's view-only tab the same way, with no token either.
     page.goto(f"http://127.0.0.1:{served.http_port}/teleop")
     frame = page.locator("iframe#console")
-    expect(frame).to_have_attribute("src", f"http://127.0.0.1:{served.viser_port}/")
+    expect(frame).to_have_attribute("src", f"http://127.0.0.1:{served.viser_port}/view")
 
 
 def test_typed_tokens_count_against_the_browsers_address(
