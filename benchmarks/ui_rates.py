@@ -232,10 +232,10 @@ def _chromium_kinds() -> dict[int, str]:
             continue
         if not args or b"chromium" not in args[0]:
             continue
-        kind = next((a.split(b"=", 1)[1].decode() for a in args if a.startswith(b"--type=")), "")
-        kinds[int(entry.name)] = {"": "browser", "renderer": "renderer", "gpu-process": "gpu"}.get(
-            kind, "other"
-        )
+        words = b" ".join(args).split()  # Chromium rewrites its argv into one string
+        kind = next((w.split(b"=", 1)[1].decode() for w in words if w.startswith(b"--type=")), "")
+        known = {"": "browser", "renderer": "renderer", "gpu-process": "gpu"}
+        kinds[int(entry.name)] = known.get(kind, "other")
     return kinds
 
 
