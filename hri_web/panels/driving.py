@@ -83,7 +83,8 @@ def banner_of(snapshot: StateSnapshot | None, you: str) -> Banner | None:
     if state is DrivingState.WAITING_FOR_START:
         return Banner(
             "WAITING FOR START",
-            "The robot does not move until an operator or the experimenter presses Start.",
+            "The robot does not move and the trial clock does not run until an operator or "
+            "the experimenter presses Start trial.",
             "blue",
             state.value,
         )

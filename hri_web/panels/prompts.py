@@ -62,6 +62,17 @@ def _crop_image(kelvin: np.ndarray) -> np.ndarray:
     return upscale(thermal_image(image), factor)
 
 
+WINDOW_WIDTH = 420
+WINDOW_HEIGHT: dict[PromptKind | None, int] = {
+    PromptKind.VICTIM: 420,  # the thermal crop under the answers
+    PromptKind.DIRECTION: 360,  # four buttons
+    PromptKind.TAKEOVER: 300,  # two buttons
+    None: 260,  # no buttons (a view-only tab)
+}
+"""The question window's height per prompt kind, in CSS pixels (measured on the tour's
+screenshots at 1280 × 760: the banner, the text and the buttons with a margin)."""
+
+
 class PromptPanel:
     """The prompt area of ``gui`` (see the module); ``answer(prompt_id, response)`` sends an
     answer, ``notify(title, body, color)`` tells this tab in passing, ``run_js(source)`` runs
@@ -97,7 +108,7 @@ class PromptPanel:
             self.banner = gui.add_html("")
         # Bottom left of the 3-D view: clear of a banner along its top, the same place
         # every time; the operator may drag it elsewhere.
-        self.window.float(x=12, y=-12, width=420, height=420)
+        self.window.float(x=12, y=-12, width=WINDOW_WIDTH, height=WINDOW_HEIGHT[PromptKind.VICTIM])
         with gui.add_folder("Questions from the robot", order=6):
             self.summary = gui.add_markdown("No question waiting.")
             # No hint: a tooltip left over a control is what hid the sliders before.
@@ -167,6 +178,8 @@ class PromptPanel:
         self.close()
         self.prompt = prompt
         gui = self.gui
+        # As tall as its kind needs and no taller: the window covers the 3-D view.
+        self.window.set_height(WINDOW_HEIGHT[prompt.kind] if self.buttons else WINDOW_HEIGHT[None])
         with self._tab:
             self._elements.append(gui.add_markdown(prompt_text(prompt)))
             hint = None if self.may_answer else "observers cannot answer prompts"

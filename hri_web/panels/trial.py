@@ -1,11 +1,12 @@
-"""The trial panel of one viser client: the WAITING FOR START banner with its Start button,
-End while the trial runs, and the summary once it ended (with a New trial button).
+"""The trial panel of one viser client: the Start button while the trial waits, End while it
+runs, and the summary once it ended (with a New trial button).
 
 A console that opens with the robot standing still must say why, where nobody can miss it:
-the banner is the first thing under the fault banner, in colour, until someone presses
-Start. Observers see the banner and the summary, never the buttons (they neither start nor
-end a trial). The summary's numbers are the runtime's; the one text from outside (who ended
-the trial) goes through ``markdown_text``.
+the driving banner (``panels/driving.py``) says WAITING FOR START at the top of the panel,
+and the Start button sits right under it; one banner, not two saying the same. Observers
+see the banner and the summary, never the buttons (they neither start nor end a trial).
+The summary's numbers are the runtime's; the one text from outside (who ended the trial)
+goes through ``markdown_text``.
 """
 
 from __future__ import annotations
@@ -20,7 +21,6 @@ from server.events import StateSnapshot
 from server.trial import TrialEndReason, TrialState, TrialStatus
 
 __all__ = [
-    "WAITING_BANNER",
     "TrialCommands",
     "TrialPanel",
     "clock_text",
@@ -29,18 +29,6 @@ __all__ = [
     "trial_line",
 ]
 
-WAITING_BANNER = "WAITING FOR START — press Start when you are ready"
-
-# Static text only (no data goes into it): viser shows add_html as innerHTML.
-_BANNER_HTML = (
-    '<div role="status" style="background:#1565c0;color:#fff;padding:10px 12px;'
-    'border-radius:6px;font-weight:700;font-size:1.05em;line-height:1.35">'
-    '{headline}<br><span style="font-weight:400;font-size:0.9em">{detail}</span></div>'
-)
-_DETAIL = {
-    True: "The robot does not move and the trial clock does not run until the trial starts.",
-    False: "The robot does not move until an operator or the experimenter presses Start.",
-}
 _REASONS = {
     TrialEndReason.OPERATOR: "ended by the operator",
     TrialEndReason.EXPERIMENTER: "ended by the experimenter",
@@ -117,19 +105,14 @@ def _click(action: Callable[[], object]) -> Callable[[Any], None]:
 
 
 class TrialPanel:
-    """The banner, the buttons and the summary (``may_run``: operators, experimenters),
-    placed from ``order`` on: viser puts an element without an order after every folder
-    made with one, so the banner names its place above the Control folder."""
+    """The buttons and the summary (``may_run``: operators, experimenters), placed from
+    ``order`` on: viser puts an element without an order after every folder made with one,
+    so the panel names its place above the Control folder."""
 
     def __init__(
         self, gui: viser.GuiApi, commands: TrialCommands, *, may_run: bool, order: float
     ) -> None:
         self.may_run = may_run
-        self.banner = gui.add_html(
-            _BANNER_HTML.format(headline=WAITING_BANNER, detail=_DETAIL[may_run]),
-            visible=False,
-            order=order,
-        )
         self.start = gui.add_button(
             "Start trial",
             color="green",
@@ -164,7 +147,6 @@ class TrialPanel:
         state = trial.state if trial is not None else None
         waiting = state is TrialState.WAITING_FOR_START
         ended = state is TrialState.ENDED
-        _show(self.banner, waiting)
         _show(self.start, self.may_run and waiting)
         _show(self.end, self.may_run and state is TrialState.RUNNING)
         text = summary_text(trial) if trial is not None and ended else ""

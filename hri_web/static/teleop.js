@@ -133,7 +133,8 @@
             "experimenter presses Reset e-stop." };
       case "waiting_for_start":
         return { title: "WAITING FOR START",
-          detail: "The robot does not move until an operator or the experimenter presses Start." };
+          detail: "The robot does not move and the trial clock does not run until an operator " +
+            "or the experimenter presses Start trial." };
       case "trial_ended":
         return { title: "TRIAL ENDED", detail: "The robot stands still; a new trial starts it again." };
       case "operator":
@@ -243,8 +244,7 @@
     $("trial").classList.toggle("waiting", state === "waiting_for_start");
     $("trial").dataset.state = state;
     fill($("trial-text"), state === "waiting_for_start"
-      ? [{ text: "WAITING FOR START — press Start when you are ready" }, "\n",
-        "The robot does not move until the trial starts."]
+      ? [{ text: "Press Start trial when you are ready." }]
       : state === "running"
         ? ["Trial running · ", { text: clock(trial.elapsed_s) },
           trial.remaining_s === null ? "" : ` · ${clock(trial.remaining_s)} left`]

@@ -30,7 +30,9 @@ def test_the_teleop_page_starts_and_ends_the_trial_and_shows_its_summary(
     without_console(page, served)
     page.goto(served.page(f"/teleop?token={OPERATOR}"))
     trial = page.locator("#trial")
-    expect(trial).to_contain_text("WAITING FOR START — press Start when you are ready")
+    expect(trial).to_contain_text("Press Start trial when you are ready.")
+    # The state itself is said once, by the page's driving banner.
+    expect(page.get_by_text("WAITING FOR START", exact=True)).to_have_count(1)
     expect(trial).to_have_attribute("data-state", "waiting_for_start")
     expect(page.locator("#trial-end")).to_be_hidden()
     assert console.driver.moves == []

@@ -1,4 +1,5 @@
-"""The robot waits for Start in the viser console: the banner says so and the robot stays
+"""The robot waits for Start in the viser console: the banner says so (one banner, the
+driving state's, not a second one of the trial panel's) and the robot stays
 still however long the loop turns; Start (clicked in the operator's tab) sets it going and
 the trial clock running; End stops it and shows the summary, in every tab. Observers see
 the banner and the summary, never the buttons.
@@ -14,7 +15,6 @@ from typing import Any
 
 from playwright.sync_api import Browser, Page, expect
 
-from hri_web.panels.trial import WAITING_BANNER
 from server.deliberation.decisions import Mode
 from server.runtime import Runtime, RuntimeConfig
 from server.trial import TrialEndReason
@@ -23,6 +23,8 @@ from tests.hri_web.test_console import button, open_console
 from tests.server.console_helpers import make_console
 from tests.server.trial_helpers import spinning
 
+WAITING = '[data-driving="waiting_for_start"]'
+"""The driving banner while the trial waits (the only element saying WAITING FOR START)."""
 WHO_ENDED = re.compile(r"ended by the operator: Operator\b")  # the client's human name
 
 
@@ -50,13 +52,17 @@ def test_the_console_waits_for_start_then_runs_and_ends_the_trial_with_its_summa
         open_console(page, served.console(OPERATOR))
         open_console(observer, served.console(OBSERVER))
         for tab in (page, observer):
-            expect(tab.get_by_text(WAITING_BANNER)).to_be_visible()
+            expect(tab.locator(WAITING)).to_be_visible()
+            expect(tab.locator(WAITING)).to_contain_text("presses Start trial")
+            # One banner: no second one (the trial panel had its own) says it again.
+            banners = tab.locator("[role=status]", has_text="WAITING FOR START")
+            assert banners.count() == 1, banners.all_inner_texts()
             expect(tab.get_by_text("Trial: WAITING FOR START")).to_be_visible()
             expect(tab.get_by_text("Trial time: 00:00")).to_be_visible()
         expect(button(page, "Start trial")).to_be_visible()
         expect(button(observer, "Start trial")).to_be_hidden()
         # Where it cannot be missed: at the top of the panel, above the controls.
-        banner, start = page.get_by_text(WAITING_BANNER), button(page, "Start trial")
+        banner, start = page.locator(WAITING), button(page, "Start trial")
         estop = button(page, "E-STOP").bounding_box()
         assert estop is not None
         for above in (banner, start):
@@ -69,7 +75,7 @@ def test_the_console_waits_for_start_then_runs_and_ends_the_trial_with_its_summa
         button(page, "Start trial").click()
         wait_for("the robot to move", lambda: len(console.driver.moves) >= 3)
         for tab in (page, observer):
-            expect(tab.get_by_text(WAITING_BANNER)).to_be_hidden()
+            expect(tab.locator(WAITING)).to_be_hidden()
             expect(tab.get_by_text("Trial: running")).to_be_visible()
         console_time_passes(page)  # the trial clock runs
         expect(button(page, "End trial")).to_be_visible()

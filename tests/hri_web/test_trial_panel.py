@@ -8,7 +8,7 @@ from types import SimpleNamespace
 from typing import Any
 
 from hri_web.panels.session import session_text, status_text
-from hri_web.panels.trial import WAITING_BANNER, TrialPanel, summary_text, trial_line
+from hri_web.panels.trial import TrialPanel, summary_text, trial_line
 from server.deliberation.decisions import Mode
 from server.driving import DrivingState
 from server.trial import TrialEndReason, TrialState, TrialStatus, TrialSummary
@@ -53,11 +53,10 @@ def test_the_panel_shows_start_then_end_then_the_summary_and_its_buttons_call() 
     commands = FakeCommands()
     panel = TrialPanel(FakeGui(), commands, may_run=True, order=0.5)  # type: ignore[arg-type]
     panel.apply(snapshot(TrialStatus(TrialState.WAITING_FOR_START)))
-    assert panel.banner.visible and WAITING_BANNER in panel.banner.content
     assert panel.start.visible and not panel.end.visible and not panel.summary.visible
     panel.start.click()
     panel.apply(snapshot(TrialStatus(TrialState.RUNNING, elapsed_s=3.0, started_at=1.0)))
-    assert not panel.banner.visible and not panel.start.visible and panel.end.visible
+    assert not panel.start.visible and panel.end.visible
     panel.end.click()
     ended = TrialStatus(
         TrialState.ENDED, elapsed_s=754.2, end_reason=TrialEndReason.OPERATOR,
@@ -70,10 +69,9 @@ def test_the_panel_shows_start_then_end_then_the_summary_and_its_buttons_call() 
     assert commands.calls == ["start", "end", "new"]
 
 
-def test_an_observer_sees_the_banner_and_the_summary_but_no_button() -> None:
+def test_an_observer_sees_the_summary_but_no_button() -> None:
     panel = TrialPanel(FakeGui(), FakeCommands(), may_run=False, order=0.5)  # type: ignore[arg-type]
     panel.apply(snapshot(TrialStatus(TrialState.WAITING_FOR_START)))
-    assert panel.banner.visible and "an operator or the experimenter" in panel.banner.content
     assert not panel.start.visible
     panel.apply(snapshot(TrialStatus(TrialState.RUNNING)))
     assert not panel.end.visible
