@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from hri_web.panels.prompt_banner import QueuedPrompt
+from hri_web.panels.prompt_banner import QueuedPrompt, answer_words
 from hri_web.panels.trial import end_reason_text
 from robot_bridge.types import Pose, SensorFrame, VideoFrame
 from server.deliberation.decisions import Prompt
@@ -71,8 +71,8 @@ class Changes:
     points: np.ndarray | None = None
     trail: tuple[Pose, ...] | None = None
     prompt_opened: Prompt | None = None
-    prompt_closed: tuple[int, str | None, str] | None = None
-    """``(prompt id, response or None, by)`` of the prompt that closed."""
+    prompt_closed: tuple[int, str, str] | None = None
+    """``(prompt id, the answer in plain words or "withdrawn", by)`` of the prompt that closed."""
     notices: list[Notice] = field(default_factory=list)
     weights: tuple[float, float, float] | None = None
     escalated: list[tuple[int, int]] = field(default_factory=list)
@@ -190,14 +190,15 @@ class ConsoleMirror:
                     )
                     pending.escalated.append((body.prompt_id, body.times))
             elif isinstance(body, PromptClosed):
-                self.prompts.pop(body.prompt_id, None)
+                closed = self.prompts.pop(body.prompt_id, None)
                 first = next(iter(self.prompts.values()), None)
                 self.prompt = None if first is None else first.prompt
                 if pending.prompt_opened is not None and pending.prompt_opened.id == body.prompt_id:
                     pending.prompt_opened = None
+                kind = closed.prompt.kind if closed is not None else None
                 pending.prompt_closed = (
                     body.prompt_id,
-                    body.response.value if body.response is not None else None,
+                    answer_words(kind, body.response),
                     body.by,
                 )
             elif isinstance(body, WeightsChanged):

@@ -202,8 +202,8 @@ class TabView:
             if backlog.points is not None:
                 views.map.apply_points(backlog.points)
         if changes.prompt_closed is not None:
-            prompt_id, response, by = changes.prompt_closed
-            what = f"answered {response} by {by}" if response else "withdrawn"
+            prompt_id, words, by = changes.prompt_closed
+            what = f"{words} ({by})" if by and words != "withdrawn" else words
             self.notify(f"Prompt {prompt_id} closed", what, "gray")
         shown = views.prompt.prompt
         views.prompt.render(*mirror.prompt_queue(), first=first, escalated=changes.escalated)

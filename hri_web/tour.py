@@ -4,13 +4,15 @@
 It starts a real ``hri-console serve`` on scene A (its own ports, tokens and recording, all
 thrown away afterwards), opens the 3-D console in Debian's headless Chromium (Playwright)
 and walks what a new operator does first: the robot waiting for Start, Start, watching the
-robot explore, answering two of its questions (tag a victim, pick a direction; a stuck robot is let
-retry), taking over (Take control, mode teleop) and
-driving a step, handing back (mode semi_auto), the e-stop and its reset, End and the
-summary. At each step it waits for what the step must show (never for a fixed time) and
-saves a screenshot, at every ``--size`` (1600 × 1000 and 1280 × 760 by default), as
-``tour-<step>-<width>x<height>.png``. The operator guide's pictures are these
-(``docs/operator-guide.md``); ``tests/hri_web/test_tour.py`` walks the same steps.
+robot explore, answering its questions until two kinds came (tag a victim, pick a
+direction; a stuck robot is taken over as the paper's HC branch means: Take control (you
+drive), a turn, Hand back to robot; stuck again, it is let retry), taking over and handing
+back by the mode when the robot asked for no take-over (Take control, mode teleop, a turn;
+mode semi_auto), the e-stop and its reset, End and the summary. At each step it waits for
+what the step must show (never for a fixed time) and saves a screenshot, at every
+``--size`` (1600 × 1000 and 1280 × 760 by default), as ``tour-<step>-<width>x<height>.png``.
+The operator guide's pictures are these (``docs/operator-guide.md``);
+``tests/hri_web/test_tour.py`` walks the same steps.
 
 Playwright is a test dependency (``make .venv/.installed-test``): it is imported only here.
 """
@@ -53,6 +55,9 @@ class Walk:
     timeout_s: float = 120.0
     done: list[str] = field(default_factory=list)
     """The steps walked, in order."""
+    took_over: bool = False
+    """Whether the walk accepted the robot's take-over prompt (then it hands back with
+    Hand back to robot, not with the mode)."""
 
     STEPS = (
         "open",
@@ -157,14 +162,15 @@ class Walk:
         )
         self.shoot("watching")
 
-    def answer_prompts(self, count: int = 2) -> None:
-        """Answer the robot's next ``count`` questions as they come: tag a victim, pick a
-        direction, let a stuck robot retry."""
-        from playwright.sync_api import expect
-
+    def answer_prompts(self, kinds: int = 2, most: int = 8) -> None:
+        """Answer the robot's questions as they come until they were of ``kinds`` kinds (at
+        most ``most`` questions): tag a victim, pick a direction, take over a stuck robot
+        (a turn, then hand back). Each kind's first is shot (``prompt-<kind>``)."""
         answered: set[int] = set()
-        kinds: list[str] = []
-        while len(answered) < count:
+        seen: list[str] = []
+        while len(set(seen)) < kinds:
+            if len(answered) >= most:
+                raise AssertionError(f"{most} questions, only of the kinds {sorted(set(seen))}")
             prompt = wait_until(
                 f"question {len(answered) + 1} from the robot",
                 lambda: (lambda p: p if p is not None and p not in answered else None)(
@@ -173,10 +179,9 @@ class Walk:
                 self.timeout_s,
             )
             kind = self._question_shown()
-            kinds.append(kind)
-            # By kind, for the guide (a second one of a kind: ``prompt-direction-2``).
-            seen = kinds.count(kind)
-            self.shoot(f"prompt-{kind}" + (f"-{seen}" if seen > 1 else ""))
+            if kind not in seen:
+                self.shoot(f"prompt-{kind}")
+            seen.append(kind)
             if kind == "victim":
                 self.button("Tag victim").click(timeout=self._ms)
             elif kind == "direction":
@@ -184,10 +189,25 @@ class Walk:
                     h for h in "NESW" if self.button(h).count() and self.button(h).is_enabled()
                 )
                 self.button(heading).click(timeout=self._ms)
-            else:  # stuck: the walk takes over in its own step, so the robot retries here
+            elif self.took_over:  # stuck again: once is the walk's take-over
                 self.button("Let the robot retry").click(timeout=self._ms)
+            else:  # stuck: take over, drive a turn, hand back
+                self.button("Take control (you drive)").click(timeout=self._ms)
+                self.took_over = True
+                self._drive_a_turn()
+                self._hand_back_after_takeover()
             answered.add(prompt)
-            expect(self.page.get_by_text(QUESTIONS[kind])).to_have_count(0, timeout=self._ms)
+            self._wait_closed(prompt)
+        if self.took_over and self.served.status()["holder"] is not None:
+            self._release()  # answering took control; the robot drives
+
+    def _wait_closed(self, prompt: int) -> None:
+        """Until question ``prompt`` closed (the next may be of the same kind and words)."""
+        wait_until(
+            f"question {prompt} to close",
+            lambda: self.served.status()["pending_prompt"] != prompt,
+            self.timeout_s,
+        )
 
     def _question_shown(self) -> str:
         """Which question the console shows now."""
@@ -202,12 +222,18 @@ class Walk:
         return found
 
     def take_over(self) -> None:
-        """Drive yourself: Take control and the mode teleop, then a turn (a turn never runs
-        into anything)."""
+        """Drive yourself, a turn: done already if the robot asked for a take-over while
+        the walk answered (it took over then); else Take control and the mode teleop."""
+        if self.took_over:
+            return
         if self.served.status()["holder"] is None:  # answering took it when it was free
             self.button("Take control").click(timeout=self._ms)
             wait_until("control", lambda: self.served.status()["holder"], self.timeout_s)
         self.choose_mode("teleop")
+        self._drive_a_turn()
+
+    def _drive_a_turn(self) -> None:
+        """YOU ARE DRIVING: a turn with the keys (a turn never runs into anything)."""
         self.expect_banner("YOU ARE DRIVING")
         moves = self.served.status()["counts"]["operator_moves"]
         self.key("a")
@@ -219,8 +245,19 @@ class Walk:
         self.shoot("you-drive")
 
     def hand_back(self) -> None:
-        """Give the driving back to the robot: the mode semi_auto, then Release control."""
+        """Give the driving back to the robot (done already after a take-over the robot
+        asked for): the mode semi_auto, then Release control."""
+        if self.took_over:
+            return
         self.choose_mode("semi_auto")
+        self._release()
+
+    def _hand_back_after_takeover(self) -> None:
+        """Hand back to robot, then Release control."""
+        self.button("Hand back to robot").click(timeout=self._ms)
+        self._release()
+
+    def _release(self) -> None:
         self.button("Release control").click(timeout=self._ms)
         self.expect_banner("ROBOT DRIVING")
         wait_until("control free", lambda: self.served.status()["holder"] is None, self.timeout_s)

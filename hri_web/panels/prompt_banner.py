@@ -12,9 +12,32 @@ from __future__ import annotations
 import html
 from dataclasses import dataclass
 
-from server.deliberation.decisions import Prompt, PromptKind
+from server.deliberation.decisions import Prompt, PromptKind, PromptResponse
 
-__all__ = ["BEEP_JS", "QueuedPrompt", "banner_html", "banner_text", "clock"]
+__all__ = ["BEEP_JS", "QueuedPrompt", "answer_words", "banner_html", "banner_text", "clock"]
+
+_ANSWER_WORDS = {
+    (PromptKind.VICTIM, PromptResponse.TAG): "tagged as a victim",
+    (PromptKind.VICTIM, PromptResponse.REJECT): "rejected: no victim",
+    (PromptKind.TAKEOVER, PromptResponse.TAKE_CONTROL): "took control (the operator drives)",
+    (PromptKind.TAKEOVER, PromptResponse.REJECT): "let the robot retry",
+}
+_HEADING_WORDS = {"N": "north", "E": "east", "S": "south", "W": "west"}
+
+
+def answer_words(kind: PromptKind | None, response: PromptResponse | None) -> str:
+    """An answer in plain words (the protocol's values stay on the wire): "let the robot
+    retry", not "reject"; ``None``: the prompt was withdrawn."""
+    if response is None:
+        return "withdrawn"
+    if response.heading is not None:
+        return f"search {_HEADING_WORDS[response.value]}"
+    if kind is not None and (kind, response) in _ANSWER_WORDS:
+        return _ANSWER_WORDS[(kind, response)]
+    return {"tag": "tagged", "reject": "rejected", "take_control": "took control"}.get(
+        response.value, response.value
+    )
+
 
 _WHAT = {
     PromptKind.VICTIM: "possible victim: tag or reject",
