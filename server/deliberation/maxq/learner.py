@@ -23,7 +23,15 @@ from server.deliberation.maxq.hierarchy import (
     Task,
 )
 
-__all__ = ["AgentSetup", "Allowed", "DecaySchedule", "LearningAgent", "MaxQTables", "leaf_key"]
+__all__ = [
+    "AgentSetup",
+    "Allowed",
+    "CompletionTables",
+    "DecaySchedule",
+    "LearningAgent",
+    "MaxQTables",
+    "leaf_key",
+]
 
 Allowed = Callable[[Task], tuple[Node, ...]]
 """Which children each composite task may pick in the state at hand."""
@@ -95,33 +103,36 @@ def leaf_key(node: Node) -> str:
     return node.value
 
 
-class MaxQTables:
-    """``V`` for every leaf (primitive or HC node) and ``C`` for every composite task."""
+class CompletionTables:
+    """What every MAXQ-Q table set shares: ``V`` of each leaf and ``C`` of each composite
+    task by name, ``Q = V + C``, the completion update and the policy file's arrays. A
+    subclass fills ``V`` and ``C`` and says how a node's value is read (``value``)."""
+
+    LEARNER = "maxq"
+    """The learner's name in a policy file's errors."""
 
     def __init__(self, *, gamma: float = 0.95) -> None:
         if not 0.0 < gamma <= 1.0:
             raise ValueError(f"gamma {gamma!r} must lie in (0, 1]")
         self.gamma = gamma
         self.V: dict[str, np.ndarray] = {}
-        for prim, space in PRIMITIVE_STATES.items():
-            self.V[leaf_key(prim)] = np.zeros(space.size)
-        for task in Task:
-            if task.is_human:
-                self.V[leaf_key(task)] = np.zeros(TASK_STATES[task].size)
         self.C: dict[str, np.ndarray] = {
-            task.value: np.zeros((TASK_STATES[task].size, len(children)))
+            task.value: np.zeros((self.task_size(task), len(children)))
             for task, children in CHILDREN.items()
         }
+
+    def task_size(self, task: Task) -> int:
+        """How many abstract states the composite ``task`` sees."""
+        raise NotImplementedError
 
     @property
     def stored_values(self) -> int:
         """How many values the tables hold in all (the paper's MAXQ figure is 4,288)."""
         return sum(a.size for a in self.V.values()) + sum(a.size for a in self.C.values())
 
-    # -- values -------------------------------------------------------------------------------
-    def leaf_value(self, node: Node, state: int) -> float:
-        """``V(a, s)`` of a primitive or HC node at its abstract state index."""
-        return float(self.V[leaf_key(node)][state])
+    def value(self, node: Node, states: dict[Task, int], allowed: Allowed | None = None) -> float:
+        """``V(node, s)``: a leaf's table value, or a composite's best ``Q``."""
+        raise NotImplementedError
 
     def q(
         self, task: Task, states: dict[Task, int], child: Node, allowed: Allowed | None = None
@@ -131,40 +142,13 @@ class MaxQTables:
         i = CHILDREN[task].index(child)
         return self.value(child, states, allowed) + float(self.C[task.value][states[task], i])
 
-    def value(self, node: Node, states: dict[Task, int], allowed: Allowed | None = None) -> float:
-        """``V(node, s)``: a leaf's table value, or a composite's best ``Q`` over its
-        children (those ``allowed(node)`` gives, all of them without it)."""
-        if isinstance(node, Primitive):
-            return float(self.V[leaf_key(node)][states[_owner(node)]])
-        if node.is_human:
-            return float(self.V[leaf_key(node)][states[node]])
+    def best_q(self, node: Task, states: dict[Task, int], allowed: Allowed | None) -> float:
+        """A composite's best ``Q`` over its children (those ``allowed(node)`` gives, all
+        of them without it); 0 when it has none."""
         children = CHILDREN[node] if allowed is None else allowed(node)
         if not children:
             return 0.0
         return max(self.q(node, states, child, allowed) for child in children)
-
-    def greedy(
-        self,
-        task: Task,
-        states: dict[Task, int],
-        choices: tuple[Node, ...],
-        allowed: Allowed | None = None,
-    ) -> Node:
-        """The child among ``choices`` with the largest ``Q``; ties go to the earliest in
-        ``CHILDREN`` order."""
-        best, best_q = choices[0], -np.inf
-        for child in CHILDREN[task]:
-            if child in choices:
-                value = self.q(task, states, child, allowed)
-                if value > best_q + 1e-12:
-                    best, best_q = child, value
-        return best
-
-    # -- learning ------------------------------------------------------------------------------
-    def learn_leaf(self, node: Node, state: int, reward: float, alpha: float) -> None:
-        """``V(a, s) ← (1 − α) V(a, s) + α r`` for a primitive or an HC node."""
-        table = self.V[leaf_key(node)]
-        table[state] += alpha * (reward - table[state])
 
     def learn_completion(
         self,
@@ -197,7 +181,7 @@ class MaxQTables:
         """Fill the tables from ``arrays()``-style data; errors name the table and the file."""
         for name, table in self.arrays().items():
             if name not in arrays:
-                raise ValueError(f"{source}: the policy has no table {name!r}")
+                raise ValueError(f"{source}: the {self.LEARNER} policy has no table {name!r}")
             data = np.asarray(arrays[name], dtype=float)
             if data.shape != table.shape:
                 raise ValueError(
@@ -206,6 +190,61 @@ class MaxQTables:
             if not np.isfinite(data).all():
                 raise ValueError(f"{source}: table {name!r} holds values that are not finite")
             table[...] = data
+        extra = sorted(set(arrays) - set(self.arrays()))
+        if extra:
+            raise ValueError(f"{source}: unknown {self.LEARNER} tables {extra}")
+
+
+class MaxQTables(CompletionTables):
+    """``V`` for every leaf (primitive or HC node) and ``C`` for every composite task."""
+
+    def __init__(self, *, gamma: float = 0.95) -> None:
+        super().__init__(gamma=gamma)
+        for prim, space in PRIMITIVE_STATES.items():
+            self.V[leaf_key(prim)] = np.zeros(space.size)
+        for task in Task:
+            if task.is_human:
+                self.V[leaf_key(task)] = np.zeros(TASK_STATES[task].size)
+
+    def task_size(self, task: Task) -> int:
+        return TASK_STATES[task].size
+
+    # -- values -------------------------------------------------------------------------------
+    def leaf_value(self, node: Node, state: int) -> float:
+        """``V(a, s)`` of a primitive or HC node at its abstract state index."""
+        return float(self.V[leaf_key(node)][state])
+
+    def value(self, node: Node, states: dict[Task, int], allowed: Allowed | None = None) -> float:
+        """``V(node, s)``: a leaf's table value, or a composite's best ``Q`` over its
+        children (those ``allowed(node)`` gives, all of them without it)."""
+        if isinstance(node, Primitive):
+            return float(self.V[leaf_key(node)][states[_owner(node)]])
+        if node.is_human:
+            return float(self.V[leaf_key(node)][states[node]])
+        return self.best_q(node, states, allowed)
+
+    def greedy(
+        self,
+        task: Task,
+        states: dict[Task, int],
+        choices: tuple[Node, ...],
+        allowed: Allowed | None = None,
+    ) -> Node:
+        """The child among ``choices`` with the largest ``Q``; ties go to the earliest in
+        ``CHILDREN`` order."""
+        best, best_q = choices[0], -np.inf
+        for child in CHILDREN[task]:
+            if child in choices:
+                value = self.q(task, states, child, allowed)
+                if value > best_q + 1e-12:
+                    best, best_q = child, value
+        return best
+
+    # -- learning ------------------------------------------------------------------------------
+    def learn_leaf(self, node: Node, state: int, reward: float, alpha: float) -> None:
+        """``V(a, s) ← (1 − α) V(a, s) + α r`` for a primitive or an HC node."""
+        table = self.V[leaf_key(node)]
+        table[state] += alpha * (reward - table[state])
 
 
 def _owner(primitive: Primitive) -> Task:

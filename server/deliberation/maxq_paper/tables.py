@@ -15,6 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from server.deliberation.maxq.hierarchy import CHILDREN, Node, Primitive, StateSpace, Task
+from server.deliberation.maxq.learner import CompletionTables
 from server.deliberation.maxq_paper.state import (
     IDENTIFY_SPACE,
     NAVIGATE_SPACE,
@@ -60,25 +61,17 @@ def stored_values_formula() -> str:
     return f"V: {v}; C: {c}"
 
 
-class PaperTables:
+class PaperTables(CompletionTables):
     """The value and completion tables; ``gamma`` discounts a child's ``N`` steps."""
 
-    def __init__(self, *, gamma: float = 0.95) -> None:
-        if not 0.0 < gamma <= 1.0:
-            raise ValueError(f"gamma {gamma!r} must lie in (0, 1]")
-        self.gamma = gamma
-        self.V: dict[str, np.ndarray] = {
-            leaf.value: np.zeros(space.size) for leaf, space in LEAF_SPACES.items()
-        }
-        self.C: dict[str, np.ndarray] = {
-            task.value: np.zeros((TASK_SPACES[task].size, len(children)))
-            for task, children in CHILDREN.items()
-        }
+    LEARNER = "maxq-paper"
 
-    @property
-    def stored_values(self) -> int:
-        """How many values the tables hold (the paper's MAXQ: 4,288)."""
-        return sum(a.size for a in self.V.values()) + sum(a.size for a in self.C.values())
+    def __init__(self, *, gamma: float = 0.95) -> None:
+        super().__init__(gamma=gamma)
+        self.V.update({leaf.value: np.zeros(space.size) for leaf, space in LEAF_SPACES.items()})
+
+    def task_size(self, task: Task) -> int:
+        return TASK_SPACES[task].size
 
     @staticmethod
     def leaf_state(leaf: Node, states: dict[Task, int]) -> int:
@@ -92,17 +85,7 @@ class PaperTables:
         if node in _OWNER:
             return float(self.V[node.value][self.leaf_state(node, states)])
         assert isinstance(node, Task)
-        children = CHILDREN[node] if allowed is None else allowed(node)
-        if not children:
-            return 0.0
-        return max(self.q(node, states, child, allowed) for child in children)
-
-    def q(
-        self, task: Task, states: dict[Task, int], child: Node, allowed: Allowed | None = None
-    ) -> float:
-        """``Q(i, s, a) = V(a, s) + C(i, s, a)``."""
-        i = CHILDREN[task].index(child)
-        return self.value(child, states, allowed) + float(self.C[task.value][states[task], i])
+        return self.best_q(node, states, allowed)
 
     def greedy(
         self,
@@ -130,46 +113,3 @@ class PaperTables:
         table = self.V[leaf.value]
         i = self.leaf_state(leaf, states)
         table[i] += alpha * (reward - table[i])
-
-    def learn_completion(
-        self,
-        task: Task,
-        state: int,
-        child: Node,
-        after: dict[Task, int] | None,
-        steps: int,
-        alpha: float,
-        allowed: Allowed | None = None,
-    ) -> None:
-        """``C(i, s, a) ← (1 − α) C + α γ^N max_a' Q(i, s', a')``; 0 when ``task`` ended
-        (``after`` is ``None``)."""
-        target = 0.0
-        if after is not None:
-            target = self.gamma ** max(steps, 1) * self.value(task, after, allowed)
-        cell = self.C[task.value]
-        i = CHILDREN[task].index(child)
-        cell[state, i] += alpha * (target - cell[state, i])
-
-    # -- files --------------------------------------------------------------------------------
-    def arrays(self) -> dict[str, np.ndarray]:
-        """Every table by a stable name, for a policy file."""
-        out = {f"V.{k}": v for k, v in self.V.items()}
-        out.update({f"C.{k}": v for k, v in self.C.items()})
-        return out
-
-    def load_arrays(self, arrays: dict[str, np.ndarray], *, source: str) -> None:
-        """Fill the tables from ``arrays()``-style data; errors name the table and file."""
-        for name, table in self.arrays().items():
-            if name not in arrays:
-                raise ValueError(f"{source}: the maxq-paper policy has no table {name!r}")
-            data = np.asarray(arrays[name], dtype=float)
-            if data.shape != table.shape:
-                raise ValueError(
-                    f"{source}: table {name!r} has shape {data.shape}, expected {table.shape}"
-                )
-            if not np.isfinite(data).all():
-                raise ValueError(f"{source}: table {name!r} holds values that are not finite")
-            table[...] = data
-        extra = sorted(set(arrays) - set(self.arrays()))
-        if extra:
-            raise ValueError(f"{source}: unknown maxq-paper tables {extra}")
