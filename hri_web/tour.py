@@ -4,7 +4,7 @@
 It starts a real ``hri-console serve`` on scene A (its own ports, tokens and recording, all
 thrown away afterwards), opens the 3-D console in Debian's headless Chromium (Playwright)
 and walks what a new operator does first: the robot waiting for Start, Start, watching the
-robot explore, answering its questions until two kinds came (tag a victim, pick a
+robot explore, answering its questions until each kind came (tag a victim, pick a
 direction; a stuck robot is taken over as the paper's HC branch means: Take control (you
 drive), a turn, Hand back to robot; stuck again, it is let retry), taking over and handing
 back by the mode when the robot asked for no take-over (Take control, mode teleop, a turn;
@@ -55,6 +55,9 @@ class Walk:
     timeout_s: float = 120.0
     done: list[str] = field(default_factory=list)
     """The steps walked, in order."""
+    question_kinds: int = 2
+    """The walk answers questions until they were of this many kinds (3: a victim, a
+    direction and a take-over each)."""
     took_over: bool = False
     """Whether the walk accepted the robot's take-over prompt (then it hands back with
     Hand back to robot, not with the mode)."""
@@ -162,10 +165,12 @@ class Walk:
         )
         self.shoot("watching")
 
-    def answer_prompts(self, kinds: int = 2, most: int = 8) -> None:
-        """Answer the robot's questions as they come until they were of ``kinds`` kinds (at
-        most ``most`` questions): tag a victim, pick a direction, take over a stuck robot
-        (a turn, then hand back). Each kind's first is shot (``prompt-<kind>``)."""
+    def answer_prompts(self, kinds: int | None = None, most: int = 20) -> None:
+        """Answer the robot's questions as they come until they were of ``kinds`` kinds
+        (``question_kinds`` by default; at most ``most`` questions): tag a victim, pick a
+        direction, take over a stuck robot (a turn, then hand back). Each kind's first is
+        shot (``prompt-<kind>``)."""
+        kinds = self.question_kinds if kinds is None else kinds
         answered: set[int] = set()
         seen: list[str] = []
         while len(set(seen)) < kinds:
@@ -307,7 +312,12 @@ class Walk:
 
 
 def walk_at(
-    served: Serving, size: tuple[int, int], out: Path, *, timeout_s: float = 180.0
+    served: Serving,
+    size: tuple[int, int],
+    out: Path,
+    *,
+    timeout_s: float = 180.0,
+    question_kinds: int = 3,
 ) -> list[Path]:
     """The whole walk in a fresh browser at ``size``; the screenshots it saved in ``out``."""
     from playwright.sync_api import sync_playwright
@@ -327,7 +337,7 @@ def walk_at(
                 page.screenshot(path=str(path), timeout=timeout_s * 1000)
                 saved.append(path)
 
-            Walk(page, served, shoot, timeout_s=timeout_s).run()
+            Walk(page, served, shoot, timeout_s=timeout_s, question_kinds=question_kinds).run()
         finally:
             browser.close()
     return saved
