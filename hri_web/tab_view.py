@@ -19,6 +19,7 @@ from hri_web.panels.control import ControlPanel
 from hri_web.panels.driving import DrivingBanner, you_drive
 from hri_web.panels.map import MapView, legend_html
 from hri_web.panels.map_controls import AheadPanel, MapControls
+from hri_web.panels.prompt_banner import WITHDRAWN
 from hri_web.panels.prompts import PromptPanel
 from hri_web.panels.sensors import IrPanel, SensorPanel
 from hri_web.panels.session import AlertPanel, SessionPanel, StatusPanel
@@ -203,7 +204,7 @@ class TabView:
                 views.map.apply_points(backlog.points)
         if changes.prompt_closed is not None:
             prompt_id, words, by = changes.prompt_closed
-            what = f"{words} ({by})" if by and words != "withdrawn" else words
+            what = f"{words} ({by})" if by and words != WITHDRAWN else words
             self.notify(f"Prompt {prompt_id} closed", what, "gray")
         shown = views.prompt.prompt
         views.prompt.render(*mirror.prompt_queue(), first=first, escalated=changes.escalated)

@@ -14,7 +14,15 @@ from dataclasses import dataclass
 
 from server.deliberation.decisions import Prompt, PromptKind, PromptResponse
 
-__all__ = ["BEEP_JS", "QueuedPrompt", "answer_words", "banner_html", "banner_text", "clock"]
+__all__ = [
+    "BEEP_JS",
+    "WITHDRAWN",
+    "QueuedPrompt",
+    "answer_words",
+    "banner_html",
+    "banner_text",
+    "clock",
+]
 
 _ANSWER_WORDS = {
     (PromptKind.VICTIM, PromptResponse.TAG): "tagged as a victim",
@@ -22,6 +30,8 @@ _ANSWER_WORDS = {
     (PromptKind.TAKEOVER, PromptResponse.TAKE_CONTROL): "took control (the operator drives)",
     (PromptKind.TAKEOVER, PromptResponse.REJECT): "let the robot retry",
 }
+WITHDRAWN = "withdrawn"
+"""What ``answer_words`` says of a prompt closed without an answer."""
 _HEADING_WORDS = {"N": "north", "E": "east", "S": "south", "W": "west"}
 
 
@@ -29,7 +39,7 @@ def answer_words(kind: PromptKind | None, response: PromptResponse | None) -> st
     """An answer in plain words (the protocol's values stay on the wire): "let the robot
     retry", not "reject"; ``None``: the prompt was withdrawn."""
     if response is None:
-        return "withdrawn"
+        return WITHDRAWN
     if response.heading is not None:
         return f"search {_HEADING_WORDS[response.value]}"
     if kind is not None and (kind, response) in _ANSWER_WORDS:

@@ -8,6 +8,7 @@ number of stored values is exact and the policy file small.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TypedDict, Unpack
@@ -103,7 +104,7 @@ def leaf_key(node: Node) -> str:
     return node.value
 
 
-class CompletionTables:
+class CompletionTables(ABC):
     """What every MAXQ-Q table set shares: ``V`` of each leaf and ``C`` of each composite
     task by name, ``Q = V + C``, the completion update and the policy file's arrays. A
     subclass fills ``V`` and ``C`` and says how a node's value is read (``value``)."""
@@ -121,18 +122,18 @@ class CompletionTables:
             for task, children in CHILDREN.items()
         }
 
+    @abstractmethod
     def task_size(self, task: Task) -> int:
         """How many abstract states the composite ``task`` sees."""
-        raise NotImplementedError
 
     @property
     def stored_values(self) -> int:
         """How many values the tables hold in all (the paper's MAXQ figure is 4,288)."""
         return sum(a.size for a in self.V.values()) + sum(a.size for a in self.C.values())
 
+    @abstractmethod
     def value(self, node: Node, states: dict[Task, int], allowed: Allowed | None = None) -> float:
         """``V(node, s)``: a leaf's table value, or a composite's best ``Q``."""
-        raise NotImplementedError
 
     def q(
         self, task: Task, states: dict[Task, int], child: Node, allowed: Allowed | None = None
