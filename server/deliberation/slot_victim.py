@@ -30,7 +30,7 @@ import numpy as np
 
 from robot_bridge.types import Pose
 from server.deliberation.tracker import Candidate
-from server.deliberation.victims import VictimCall, VictimParams
+from server.deliberation.victims import VictimCall, VictimParams, human_band
 
 __all__ = [
     "ACTIONS",
@@ -137,16 +137,7 @@ def slot_state(thermal_k: np.ndarray, p: float, params: VictimParams) -> SlotSta
         raise ValueError(f"thermal_k has shape {image.shape}: expected rows × columns")
     if not (isinstance(p, int | float) and 0.0 <= p <= 1.0):
         raise ValueError(f"p = {p!r}: a victim probability must be a number in [0, 1]")
-    above = image > params.human_high_k
-    band = (image >= params.human_low_k) & ~above
-    if above.any():
-        near = above.copy()
-        near[1:, :] |= above[:-1, :]
-        near[:-1, :] |= above[1:, :]
-        wide = near.copy()
-        wide[:, 1:] |= near[:, :-1]
-        wide[:, :-1] |= near[:, 1:]
-        band &= ~wide
+    band = human_band(image, params)
     region = _largest_region(band)
     rows, cols = region[:, 0], region[:, 1]
     height = 0 if rows.size == 0 else int(rows.max() - rows.min() + 1)

@@ -23,7 +23,14 @@ import numpy as np
 
 from server.deliberation.checks import check_number
 
-__all__ = ["HeatEstimate", "VictimCall", "VictimParams", "call", "estimate_victim"]
+__all__ = [
+    "HeatEstimate",
+    "VictimCall",
+    "VictimParams",
+    "call",
+    "estimate_victim",
+    "human_band",
+]
 
 
 class VictimCall(enum.Enum):
@@ -195,6 +202,23 @@ def _check_image(thermal_k: object) -> np.ndarray:
     return image
 
 
+def human_band(image: np.ndarray, params: VictimParams) -> np.ndarray:
+    """The pixels of ``image`` (kelvin) in the human band, less the 8-neighbourhood of every
+    pixel warmer than the band (the rim of a hot object passes through the band)."""
+    above = image > params.human_high_k
+    band = (image >= params.human_low_k) & ~above
+    if above.any():
+        near = above.copy()
+        near[1:, :] |= above[:-1, :]
+        near[:-1, :] |= above[1:, :]
+        wide = near.copy()
+        wide[:, 1:] |= near[:, :-1]
+        wide[:, :-1] |= near[:, 1:]
+        band &= ~wide
+    result: np.ndarray = band
+    return result
+
+
 def _largest_region(mask: np.ndarray) -> tuple[int, float]:
     """Size and centroid column of the largest 8-connected region of ``mask``.
 
@@ -275,18 +299,8 @@ def estimate_victim(
     """
     image = _check_image(thermal_k)
     cols = image.shape[1]
-    above = image > params.human_high_k
     hot_object = bool((image > params.hot_k).any())
-    band = (image >= params.human_low_k) & ~above
-    if above.any():
-        # The 8-neighbourhood of every pixel warmer than the band.
-        near = above.copy()
-        near[1:, :] |= above[:-1, :]
-        near[:-1, :] |= above[1:, :]
-        wide = near.copy()
-        wide[:, 1:] |= near[:, :-1]
-        wide[:, :-1] |= near[:, 1:]
-        band &= ~wide
+    band = human_band(image, params)
     pixels, column = _largest_region(band) if band.any() else (0, math.nan)
     if pixels < params.min_pixels:
         return HeatEstimate(
